@@ -2,9 +2,11 @@
 
 Particles are binned by atomic allocation into fixed-capacity cells (no prefix scan: Taichi's
 PrefixSumExecutor raises on cpu and is wrong on lavapipe), then each particle that needs one gets a
-neighbour list of every particle within ``cutoff`` from the 3^d surrounding cells. Particles that leave
-the domain become LOST, leave every list and are counted; cell or list overflows are counted too and
-reported by the simulation (they mean the capacities are too small for the compression seen).
+neighbour list of every particle within ``cutoff`` from the 3^d surrounding cells. The domain is open
+upwards: a splash that rises above it stays in the top row of cells (the distance test keeps the lists
+exact) and falls back. Particles that leave it sideways or downwards (through or over a wall) become
+LOST, leave every list and are counted; cell or list overflows are counted too and reported by the
+simulation (they mean the capacities are too small for the compression seen).
 """
 import math
 
@@ -13,6 +15,8 @@ import taichi as ti
 
 from . import backend
 from .particles import DUMMY, LOST
+
+UP = 1   # the vertical axis (gravity is along −y): the domain is open that way
 
 
 @ti.data_oriented
@@ -27,6 +31,7 @@ class NeighbourGrid:
         self.cell = self.cutoff
         self.shape = tuple(max(1, int(math.ceil((h - l) / self.cell))) for l, h in zip(lo, hi))
         self.hi = [l + s * self.cell for l, s in zip(self.lo, self.shape)]
+        self.sky = self.hi[UP] + 1e6 * max(self.hi[UP] - self.lo[UP], 1.0)   # finite bound of 'open'
         if cell_capacity is None:
             # a cell of side 'cutoff' holds (cutoff/D)^d particles on the lattice; allow 2.5x compression
             cell_capacity = 16 if self.dim == 2 else 48
@@ -41,16 +46,22 @@ class NeighbourGrid:
 
     @ti.func
     def cell_of(self, p):
+        """Cell of position p; above the domain (axis UP), the top row of cells."""
         c = ti.Vector([0] * self.dim)
         for d in ti.static(range(self.dim)):
             c[d] = int(ti.floor((p[d] - self.lo[d]) / self.cell))
+        c[UP] = ti.min(c[UP], self.shape[UP] - 1)
         return c
 
     @ti.func
     def inside(self, p):
+        """Within the domain, which is open upwards: spray above it is kept (binned into the top
+        row, where the distance test still finds exactly its neighbours), up to a finite bound
+        (NaN and inf are outside)."""
         ok = True
         for d in ti.static(range(self.dim)):
-            if not (self.lo[d] <= p[d] < self.hi[d]):
+            top = self.hi[d] if ti.static(d != UP) else self.sky
+            if not (self.lo[d] <= p[d] < top):
                 ok = False
         return ok
 

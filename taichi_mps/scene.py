@@ -42,7 +42,9 @@ NUMERICS = {
                                # cmps: (P_i + P_j) - (Pmin_i + Pmin_j), momentum-conserving (Khayyer & Gotoh 2008)
     "clamp_negative": True,    # negative pressures set to 0 after the solve
     "collision": True,         # particle-collision correction (MPS-Basic)
-    "collision_distance": 0.5,  # ... for pairs closer than this fraction of D
+    "collision_distance": 0.75,  # ... for pairs closer than this fraction of D (MPS-Basic: 0.5, made for
+                               # the square lattice; on the triangular one wall particles are 1.075 D
+                               # apart and 0.5 let particles through the walls: docs/extremes.md)
     "restitution": 0.2,        # ... coefficient of restitution e; impulse factor (1 + e)
     "rho": 1000.0,             # density [kg/m^3]
     "g": 9.81,                 # gravity [m/s^2], along -y

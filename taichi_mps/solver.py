@@ -129,6 +129,8 @@ class CGSolver(_SolverBase):
     vectors stay frozen.
     """
     name = "cg"
+    SPREAD = 256                 # loop iterations a case in the batched solve (see eisenstat_batched)
+    parallel_batches = True      # solve a batch's cases on all cpu threads (off in sweep worker processes)
     ssor_variant = "eisenstat"   # default of ``variant`` (class-wide, e.g. for timing the classic one)
 
     def __init__(self, system, p, preconditioner="jacobi", omega=1.5, variant=None):
@@ -156,16 +158,18 @@ class CGSolver(_SolverBase):
             self.x = ti.field(real, n)              # P by row position
             self.dw = ti.field(real, n)             # diag / ω
             self.wd = ti.field(real, n)             # ω / diag
-            self.rcase = ti.field(ti.i32, n)        # case of row m
             self.pos = ti.field(ti.i32, n)          # row position of particle i
-            self.lptr = ti.field(ti.i32, n + 1)     # lower part of row m: ent[lptr[m]:lptr[m+1]]
-            self.uptr = ti.field(ti.i32, n + 1)     # upper part of row m: ent[uptr[m+1]:uptr[m]]
+            self.lb = ti.field(ti.i32, n)           # lower part of row m: ent[lb[m]:le[m]]
+            self.le = ti.field(ti.i32, n)
+            self.ub = ti.field(ti.i32, n)           # upper part of row m: ent[ub[m]:ue[m]]
+            self.ue = ti.field(ti.i32, n)
+            self.cbeg = ti.field(ti.i32, nc)        # rows of case c: [cbeg[c], cend[c])
+            self.cend = ti.field(ti.i32, nc)
             self.ecol = ti.field(ti.i32, n * system.K)   # packed couplings, columns as row positions
             self.ecoef = ti.field(real, n * system.K)
-            self.act = ti.field(ti.i32, nc)         # case still iterating
-            self.alpha = ti.field(real, nc)
-            self.beta = ti.field(real, nc)
-        self.single_fast_path = True     # n_cases == 1: scalars in registers (eisenstat_single)
+        self.single_fast_path = True     # n_cases == 1: no per-case row ranges (eisenstat_single)
+        # a batch's cases solved side by side on the cpu's threads (False: one after another on one)
+        self.parallel_cases = nc > 1 and CGSolver.parallel_batches
 
     def solve(self, tol, max_iter):
         """Solve in place into ``p`` (warm start: its current values). Returns (iterations, relative
@@ -214,18 +218,20 @@ class CGSolver(_SolverBase):
     # of updates of its P, no rounding to blocks) and at most max_iter, and the returned residual is
     # |r| / |b| after the last.
     #
-    # The solve runs in one kernel on one thread (the sweeps are sequential anyway; the host reads
-    # nothing until it ends). It first packs the couplings by row position m (``pos``): the lower
-    # ones in ascending rows from the front of ``ecol``/``ecoef``, the upper ones in descending rows
-    # from the back, so that both sweeps stream through memory (with the padded col/coef rows a
-    # D = 0.0025 solve took 75 ms instead of 51), and it keeps every vector by row position (P is
-    # copied in and out). The packed copy holds n·K entries, as many as the system's col/coef.
+    # The solve runs in one kernel; each case's whole solve on one thread (the sweeps are sequential
+    # anyway; the host reads nothing until it ends), the cases of a batch on the cpu's threads side
+    # by side. It first packs the couplings by row position m (``pos``), a case's in its own range
+    # ent[r0·K, r1·K) of its rows [r0, r1): the lower ones in ascending rows from the front, the
+    # upper ones in descending rows from the back, so that both sweeps stream through memory (with
+    # the padded col/coef rows a D = 0.0025 solve took 75 ms instead of 51), and it keeps every
+    # vector by row position (P is copied in and out). The packed copy holds n·K entries, as many
+    # as the system's col/coef.
 
     @ti.func
     def _e_pack_row(self, m, lo, hi):
-        """Row m = rows[m]: copy its lower couplings to ent[lo:], its upper ones to ent[hi − nu:hi];
-        r̃_m = (r_m + Σ_{j<m} coef r̃_j) ω/diag with r = b − A P; d̃_m = 0.
-        Returns (b², r², r̃ (D/ω) r̃) of the row and the new lo, hi."""
+        """Row m = rows[m]: copy its lower couplings to ent[lo:lo + nl], its upper ones to
+        ent[hi − nu:hi] (bounds in lb, le, ub, ue); r̃_m = (r_m + Σ_{j<m} coef r̃_j) ω/diag with
+        r = b − A P; d̃_m = 0. Returns (b², r², r̃ (D/ω) r̃) of the row and the new lo, hi."""
         i = self.sys.rows[m]
         bi = self.sys.b[i]
         r = bi - self.sys.row_product(self.p, i)
@@ -241,24 +247,24 @@ class CGSolver(_SolverBase):
         for k in range(nl, nc):
             self.ecol[hi_new + k - nl] = self.pos[self.sys.col[i, k]]
             self.ecoef[hi_new + k - nl] = self.sys.coef[i, k]
+        self.lb[m], self.le[m] = lo, lo + nl
+        self.ub[m], self.ue[m] = hi_new, hi
         rt = acc * self.wd[m]
         self.r[m] = rt
         self.d[m] = 0
         return ti.Vector([bi * bi, r * r, rt * rt * self.dw[m]]), lo + nl, hi_new
 
     @ti.func
-    def _e_setup(self):
-        """By row position m: pos (particle → m), P, diag/ω, ω/diag and the case."""
+    def _e_setup(self, r0, r1):
+        """By row position m in [r0, r1): pos (particle → m), P, diag/ω, ω/diag."""
         w = ti.static(self.omega)
-        nr = self.sys.nrows[None]
-        for m in range(nr):
+        for m in range(r0, r1):
             i = self.sys.rows[m]
             self.pos[i] = m
             self.x[m] = self.p[i]
             dg = self.sys.diag[i]
             self.dw[m] = dg * (1.0 / w)
             self.wd[m] = w / dg
-            self.rcase[m] = self.sys.case[i]
 
     @ti.func
     def _e_backward_row(self, m, beta):
@@ -269,7 +275,7 @@ class CGSolver(_SolverBase):
         dt = dw * self.r[m] + beta * self.d[m]
         self.d[m] = dt
         acc = dt
-        for e in range(self.uptr[m + 1], self.uptr[m]):
+        for e in range(self.ub[m], self.ue[m]):
             acc += self.ecoef[e] * self.q[self.ecol[e]]
         t = acc * self.wd[m]
         self.q[m] = t
@@ -283,7 +289,7 @@ class CGSolver(_SolverBase):
         kw = ti.static(2.0 - self.omega)
         su = ti.cast(0, self.sys.real)
         sr = ti.cast(0, self.sys.real)
-        for e in range(self.lptr[m], self.lptr[m + 1]):
+        for e in range(self.lb[m], self.le[m]):
             j = self.ecol[e]
             c = self.ecoef[e]
             su += c * self.z[j]
@@ -300,47 +306,45 @@ class CGSolver(_SolverBase):
         return ti.Vector([dr * rt, r * r])
 
     @ti.func
-    def _e_finish(self):
-        for m in range(self.sys.nrows[None]):
+    def _e_solve_case(self, r0, r1, tol2, max_iter):
+        """The whole ssor-PCG of the rows [r0, r1) (one case; its couplings are packed into
+        ent[r0·K, r1·K), which holds them all as a row has at most K), its scalars in local
+        variables (registers). P is copied back at the end. Returns (iterations, |r|², |b|²).
+        (Keep the scalars local: mixing constant-index writes of the per-case fields, as rr[0, 1],
+        with loop-indexed reads, rr[c, 1], in one kernel read back a stale value in Taichi 1.7.4.)"""
+        self._e_setup(r0, r1)
+        s = ti.Vector.zero(self.sys.real, 3)
+        lo, hi = r0 * self.sys.K, r1 * self.sys.K
+        for m in range(r0, r1):
+            s1, lo1, hi1 = self._e_pack_row(m, lo, hi)
+            s += s1
+            lo, hi = lo1, hi1
+        bb, rr, rz = s[0], s[1], s[2]
+        rz_old = ti.cast(0, self.sys.real)
+        it = 0
+        while rr > tol2 * ti.max(bb, 1e-30) and it < max_iter:
+            it += 1
+            beta = rz / rz_old if rz_old > 0 else 0.0
+            rz_old = rz
+            dq = ti.cast(0, self.sys.real)
+            for mm in range(r0, r1):                # backward sweep
+                dq += self._e_backward_row(r1 - 1 - (mm - r0), beta)
+            alpha = rz_old / dq if dq > 0 else 0.0
+            s2 = ti.Vector.zero(self.sys.real, 2)
+            for m in range(r0, r1):                 # forward sweep
+                s2 += self._e_forward_row(m, alpha)
+            rz, rr = s2[0], s2[1]
+        for m in range(r0, r1):
             self.p[self.sys.rows[m]] = self.x[m]
+        return it, rr, bb
 
     @ti.kernel
     def eisenstat_single(self, tol: ti.f64, max_iter: ti.i32, out: ti.types.ndarray()):
-        """The ssor-PCG of one case (n_cases == 1), its scalars in local variables (registers) and
-        no case lookups. (Keep them local: mixing constant-index writes of the per-case fields, as
-        rr[0, 1], with loop-indexed reads, rr[c, 1], in one kernel read back a stale value in
-        Taichi 1.7.4.)"""
+        """The ssor-PCG of one case (n_cases == 1) on one thread."""
         tol2 = ti.cast(tol * tol, self.sys.real)
         ti.loop_config(serialize=True)
         for _ in range(1):                          # one thread runs the whole solve
-            nr = self.sys.nrows[None]
-            self._e_setup()
-            s = ti.Vector.zero(self.sys.real, 3)
-            lo, hi = 0, self.sys.n * self.sys.K
-            self.uptr[0] = hi
-            for m in range(nr):
-                self.lptr[m] = lo
-                s1, lo1, hi1 = self._e_pack_row(m, lo, hi)
-                s += s1
-                lo, hi = lo1, hi1
-                self.uptr[m + 1] = hi
-            self.lptr[nr] = lo
-            bb, rr, rz = s[0], s[1], s[2]
-            rz_old = ti.cast(0, self.sys.real)
-            it = 0
-            while rr > tol2 * ti.max(bb, 1e-30) and it < max_iter:
-                it += 1
-                beta = rz / rz_old if rz_old > 0 else 0.0
-                rz_old = rz
-                dq = ti.cast(0, self.sys.real)
-                for mm in range(nr):                # backward sweep
-                    dq += self._e_backward_row(nr - 1 - mm, beta)
-                alpha = rz_old / dq if dq > 0 else 0.0
-                s2 = ti.Vector.zero(self.sys.real, 2)
-                for m in range(nr):                 # forward sweep
-                    s2 += self._e_forward_row(m, alpha)
-                rz, rr = s2[0], s2[1]
-            self._e_finish()
+            it, rr, bb = self._e_solve_case(0, self.sys.nrows[None], tol2, max_iter)
             self.bb[0] = bb
             self.rr[0, 1] = rr
             self.iters[0] = it
@@ -348,74 +352,38 @@ class CGSolver(_SolverBase):
 
     @ti.kernel
     def eisenstat_batched(self, tol: ti.f64, max_iter: ti.i32, out: ti.types.ndarray()):
-        """The ssor-PCG of every case at once: per-case scalars in fields; the rows of a case that
-        has converged (or reached max_iter) are skipped from then on, so its P, iteration count and
-        residual are those of the case solved alone."""
+        """The ssor-PCG of every case at once, each case on its own thread (the cases are
+        independent: a case's rows are contiguous, rows ascending by particle and particles
+        grouped by case), so its P, iteration count and residual are those of the case solved
+        alone, and a batch uses every core of the cpu (``parallel_cases``)."""
         nc = ti.static(self.sys.n_cases)
         tol2 = ti.cast(tol * tol, self.sys.real)
         ti.loop_config(serialize=True)
-        for _ in range(1):                          # one thread runs the whole solve
+        for _ in range(1):                          # each case's range of rows
+            for c in range(nc):
+                self.cbeg[c] = 0
+                self.cend[c] = 0
             nr = self.sys.nrows[None]
-            for c in range(nc):
-                self.bb[c] = 0
-                self.iters[c] = 0
-                self.rr[c, 1] = 0
-                self.rz[c, 0] = 0
-                self.rz[c, 1] = 0
-            self._e_setup()
-            lo, hi = 0, self.sys.n * self.sys.K
-            self.uptr[0] = hi
+            prev = -1
             for m in range(nr):
-                self.lptr[m] = lo
-                s, lo1, hi1 = self._e_pack_row(m, lo, hi)
-                lo, hi = lo1, hi1
-                self.uptr[m + 1] = hi
-                c = self.rcase[m]
-                self.bb[c] += s[0]
-                self.rr[c, 1] += s[1]
-                self.rz[c, 0] += s[2]
-            self.lptr[nr] = lo
-            for c in range(nc):
-                self.act[c] = 1 if self.rr[c, 1] > tol2 * ti.max(self.bb[c], 1e-30) else 0
-            going = 1
-            while going:
-                going = 0
-                for c in range(nc):                 # open the iteration: β = rz_new / rz_old
-                    if self.act[c]:
-                        if self.iters[c] >= max_iter:
-                            self.act[c] = 0
-                        else:
-                            going = 1
-                            self.iters[c] += 1
-                            rz_old = self.rz[c, 1]
-                            self.beta[c] = self.rz[c, 0] / rz_old if rz_old > 0 else 0.0
-                            self.rz[c, 1] = self.rz[c, 0]
-                            self.dq[c, 0] = 0
-                if going:
-                    for mm in range(nr):            # backward sweep
-                        m = nr - 1 - mm
-                        c = self.rcase[m]
-                        if self.act[c]:
-                            self.dq[c, 0] += self._e_backward_row(m, self.beta[c])
-                    for c in range(nc):
-                        if self.act[c]:
-                            dq = self.dq[c, 0]
-                            self.alpha[c] = self.rz[c, 1] / dq if dq > 0 else 0.0
-                            self.rz[c, 0] = 0
-                            self.rr[c, 1] = 0
-                    for m in range(nr):             # forward sweep
-                        c = self.rcase[m]
-                        if self.act[c]:
-                            s = self._e_forward_row(m, self.alpha[c])
-                            self.rz[c, 0] += s[0]
-                            self.rr[c, 1] += s[1]
-                    for c in range(nc):             # the convergence test of this iteration
-                        if self.act[c]:
-                            if not self.rr[c, 1] > tol2 * ti.max(self.bb[c], 1e-30):
-                                self.act[c] = 0
-            self._e_finish()
-            for c in range(nc):
-                out[c, 0], out[c, 1], out[c, 2] = self.iters[c], self.rr[c, 1], self.bb[c]
+                c = self.sys.case[self.sys.rows[m]]
+                if c != prev:
+                    self.cbeg[c] = m
+                    prev = c
+                self.cend[c] = m + 1
+        # one case a task: Taichi 1.7.4's cpu backend runs a loop of under ~1,000 iterations on one
+        # thread whatever its block_dim (measured: 17 or 256 heavy iterations used one core, 1,088
+        # both), so the loop is spread over SPREAD iterations a case, the first of each doing it
+        spread = ti.static(self.SPREAD)
+        ti.loop_config(serialize=ti.static(not self.parallel_cases), block_dim=1)
+        for t in range(nc * spread):
+            if t % spread == 0:
+                c = t // spread
+                it, rr, bb = self._e_solve_case(self.cbeg[c], self.cend[c], tol2, max_iter)
+                self.bb[c] = bb
+                self.rr[c, 1] = rr
+                self.iters[c] = it
+                out[c, 0], out[c, 1], out[c, 2] = it, rr, bb
 
     # ------------------------------------------------------------ jacobi and classic ssor
     @ti.func

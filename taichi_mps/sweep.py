@@ -147,6 +147,8 @@ def _worker(job):
     """One worker process of ``--workers``: builds its cases and runs them (batched or one by one)."""
     scene_path, specs, out_dirs, batched, arch, precision, quiet = job
     from .scene import load_scene
+    from .solver import CGSolver
+    CGSolver.parallel_batches = False   # one core a worker: the workers share the machine
     scenes = [load_scene(scene_path, ov) for _, ov in specs]
     _, timing = run_sweep(scenes, out_dirs, batched=batched, arch=arch, precision=precision, quiet=quiet)
     return timing

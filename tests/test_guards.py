@@ -179,14 +179,15 @@ JET = """
         s = tm.Scene("jet", p)
         s.add_tank((0, 0), (0.6, 0.2))
         s.add_fluid_box((0, 0), (0.2, 0.1))
-        s.add_fluid_box((0.4, 0.1), (0.5, 0.16), velocity=(0.0, 6.0))   # thrown up and out
+        s.add_fluid_box((0.4, 0.1), (0.5, 0.16), velocity=(VX, VY))   # thrown up (and out if VX > 0)
         return s
 """
 
 
 def test_particles_leaving_the_domain_are_dropped_and_counted(tmp_path):
+    """A block thrown over the right wall leaves the domain sideways: dropped and counted."""
     path = tmp_path / "jet.py"
-    path.write_text(textwrap.dedent(JET))
+    path.write_text(textwrap.dedent(JET).replace("VX", "6.0").replace("VY", "6.0"))
     sim = tm.Simulation(tm.load_scene(str(path)), arch="cpu")
     said = []
     runner = Runner(sim, str(tmp_path / "out"), quiet=True)
@@ -196,6 +197,24 @@ def test_particles_leaving_the_domain_are_dropped_and_counted(tmp_path):
     assert s["particles_lost"] == 15                      # the 5 x 3 thrown block, all of it
     assert any("left the domain" in w and "particles_lost" in w for w in said)
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["particles_lost"] == 15
+
+
+def test_splash_above_the_domain_falls_back(tmp_path):
+    """The domain is open upwards: a block thrown straight up well above the domain's top (3.5 m/s:
+    0.62 m up, the top is 0.47 m above the block) is kept and falls back into the tank."""
+    path = tmp_path / "jet.py"
+    path.write_text(textwrap.dedent(JET).replace("VX", "0.0").replace("VY", "3.5").replace('"end_time": 0.5', '"end_time": 0.8'))
+    sim = tm.Simulation(tm.load_scene(str(path)), arch="cpu")
+    top = sim.grid.hi[1]
+    block = np.nonzero((sim.pos0[:, 0] > 0.39) & (sim.pos0[:, 1] > 0.09) & (sim.kind0 == 0))[0]
+    assert len(block) == 15 and top - sim.pos0[block, 1].max() < 0.62
+    highest = -1.0
+    for _ in range(16):
+        sim.step(50)
+        highest = max(highest, sim.positions()[block, 1].max())
+    assert highest > top                                  # it did rise above the domain
+    assert sim.lost().sum() == 0 and sim.overflows()["cell"] == 0
+    assert (sim.positions()[block, 1] < top).all()        # and came back down into the domain
 
 
 # ------------------------------------------------------------------ short extremes (docs/extremes.md)

@@ -185,3 +185,18 @@ def test_batched_cases_match_reference_each(scene_path, variant):
     np.testing.assert_array_equal(sim.pres.to_numpy()[idx], got[idx])
     exact = np.linalg.solve(A, rhs)
     np.testing.assert_allclose(got, exact, rtol=0, atol=1e-6 * np.abs(exact).max())
+
+
+def test_batched_cases_on_threads_equal_one_thread(scene_path):
+    """The batched solve runs each case on its own cpu thread: the same arithmetic as one after
+    another on one thread, so the same iteration counts and bit-identical pressures."""
+    sim = assembled([dam(scene_path), dam(scene_path, L=0.1), dam(scene_path, L=0.12)])
+    out = []
+    for par in (False, True):
+        s = CGSolver(sim.system, sim.pres, "ssor", OMEGA)
+        s.parallel_cases = par
+        sim.pres.fill(0)
+        it, res = s.solve(1e-10, 10000)
+        out.append((it.tolist(), res.tolist(), sim.pres.to_numpy()))
+    assert out[0][0] == out[1][0] and out[0][1] == out[1][1]
+    np.testing.assert_array_equal(out[0][2], out[1][2])
