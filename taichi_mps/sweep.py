@@ -14,9 +14,12 @@ one after another instead (same results within solver tolerance, for timing). Wr
   (:func:`taichi_mps.theory.wall_elevation_amplitude`) and the from-rest linear A* at each ratio,
 * ``sweep.json`` — mode, backend, wall-clock seconds (set-up + compile + time loop), per case rows.
 
-``--workers N`` spreads the cases over N processes, each running its share batched: on the cpu
-backend the kernel loops are serialized (one core a process), so ``--workers 2`` is what uses both
-cores of a 2-core machine.
+``--workers N`` spreads the cases over N processes, each running its share batched on one core (the
+cpu backend's kernel loops are serialized). The default, ``auto``, is one worker a cpu core on the cpu
+backend (at most one a case) and one process on a GPU, where batching is what fills the device.
+``--workers 1`` keeps every case in one Simulation; its pressure solves still run side by side on the
+cpu's threads. Measured on the 2-core VM (docs/sloshing.md): 2 workers 3.1x faster than the cases one
+after another, one batched process 2.4x (17 cases x 0.3 s, wall time).
 
 ``--ramp`` adds two cases to the batch that sweep ω/ω₁ slowly up and down across the ratio range
 within one run each (the experiment's protocol); their per-cycle crests are drawn on the plot.
@@ -74,9 +77,9 @@ def parser():
                     help="set a slosh-scene parameter for every case (repeatable), e.g. end_time=5")
     ap.add_argument("--out-dir", default=os.path.join("out", "sweep"), help="output folder (default out/sweep)")
     ap.add_argument("--scene", default=None, help="scene file (default scenes/slosh.py)")
-    ap.add_argument("--workers", type=int, default=1,
+    ap.add_argument("--workers", default="auto",
                     help="processes to spread the cases over (each runs its share batched; default 1). "
-                         "Serialized cpu loops use one core each: --workers 2 uses both cores of a 2-core machine")
+                         "auto (default): one a cpu core on the cpu backend, 1 on a GPU")
     ap.add_argument("--ramp", action="store_true",
                     help="also run two ramped cases (ω/ω₁ slowly up and down across the ratio range)")
     ap.add_argument("--no-plot", dest="plot", action="store_false", help="skip sweep.png")
@@ -154,12 +157,28 @@ def _worker(job):
     return timing
 
 
+def resolve_workers(text, arch, n_cases):
+    """``--workers``: a whole number >= 1, or auto (cpu: one a core, at most one a case; GPU: 1)."""
+    if str(text).strip().lower() == "auto":
+        if arch != "cpu":
+            return 1
+        return max(1, min(os.cpu_count() or 1, n_cases))
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"--workers {text}: use auto or a whole number of 1 or more")
+    return n
+
+
 def run_parallel(scene_path, specs, out_dirs, workers, batched=True, arch="cpu", precision=None, quiet=False):
     """Split the cases over ``workers`` processes (case k to worker k mod workers), each running its
-    share batched (or one by one); returns (summaries read back from summary.json, timing dict)."""
+    share batched (or one by one) on one core; returns (summaries read back from summary.json, timing
+    dict). Unless ``quiet``, the first worker shows its progress."""
     import multiprocessing as mp
     t0 = time.perf_counter()
-    jobs = [(scene_path, specs[w::workers], out_dirs[w::workers], batched, arch, precision, True)
+    jobs = [(scene_path, specs[w::workers], out_dirs[w::workers], batched, arch, precision, quiet or w > 0)
             for w in range(workers) if specs[w::workers]]
     with mp.get_context("spawn").Pool(len(jobs)) as pool:
         timings = pool.map(_worker, jobs)
@@ -286,8 +305,10 @@ def main(argv=None):
         print(f"error: --arch {args.arch}: use one of {', '.join(ARCHS)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     scene_path = args.scene or default_scene_path()
-    if args.workers < 1:
-        print(f"error: --workers {args.workers}: use 1 or more", file=sys.stderr)
+    try:
+        workers = resolve_workers(args.workers, args.arch, len(ratios) + (2 if args.ramp else 0))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         specs = case_specs(ratios, sets, ramp=args.ramp)
@@ -303,12 +324,13 @@ def main(argv=None):
         print(f"error: output folder '{args.out_dir}' cannot be written ({e.strerror})", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        if args.workers > 1:
+        if workers > 1:
             if not args.quiet:
-                print(f"sweep: {len(scenes)} cases over {min(args.workers, len(scenes))} worker processes, "
-                      f"{'batched' if args.batched else 'one by one'} in each", flush=True)
-            summaries, timing = run_parallel(scene_path, specs, out_dirs, args.workers, batched=args.batched,
-                                             arch=args.arch, precision=args.precision)
+                print(f"sweep: {len(scenes)} cases over {workers} worker processes, "
+                      f"{'batched' if args.batched else 'one by one'} in each (progress: worker 1's "
+                      f"{len(specs[0::workers])} cases)", flush=True)
+            summaries, timing = run_parallel(scene_path, specs, out_dirs, workers, batched=args.batched,
+                                             arch=args.arch, precision=args.precision, quiet=args.quiet)
         else:
             summaries, timing = run_sweep(scenes, out_dirs, batched=args.batched, arch=args.arch,
                                           precision=args.precision, quiet=args.quiet)

@@ -266,7 +266,7 @@ def test_slosh_cli_run_writes_probes_and_amplitude(tmp_path):
 def test_sweep_command_writes_csv_and_plot(tmp_path):
     from taichi_mps.sweep import main
     out = tmp_path / "sw"
-    rc = main(["--ratios", "1.2,1.3", "--quiet", "--out-dir", str(out), "--set", "D=0.03",
+    rc = main(["--ratios", "1.2,1.3", "--quiet", "--out-dir", str(out), "--set", "D=0.03", "--workers", "1",
                "--set", "tank_height=0.6", "--set", "end_time=0.75", "--set", "amp_periods=1"])
     assert rc == 0
     with open(out / "sweep.csv") as f:
@@ -279,6 +279,17 @@ def test_sweep_command_writes_csv_and_plot(tmp_path):
         th = abs(wall_elevation_amplitude(float(r["omega"]), 0.006, 9.81, 0.6, h)) / 0.6
         assert float(r["theory_over_l"]) == pytest.approx(th, rel=1e-5)
     assert (out / "sweep.png").stat().st_size > 10000
-    assert json.loads((out / "sweep.json").read_text())["mode"] == "batched"
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["mode"] == "batched" and meta["workers"] == 1
+    # the same sweep over 2 worker processes (one case each): the same answers
+    out2 = tmp_path / "sw2"
+    rc = main(["--ratios", "1.2,1.3", "--quiet", "--out-dir", str(out2), "--set", "D=0.03", "--workers", "2",
+               "--set", "tank_height=0.6", "--set", "end_time=0.75", "--set", "amp_periods=1", "--no-plot"])
+    assert rc == 0 and json.loads((out2 / "sweep.json").read_text())["workers"] == 2
+    with open(out2 / "sweep.csv") as f:
+        rows2 = list(csv.DictReader(f))
+    for a, b in zip(rows, rows2):
+        assert float(b["amplitude_over_l"]) == pytest.approx(float(a["amplitude_over_l"]), rel=1e-6, abs=1e-9)
+    assert main(["--workers", "0", "--out-dir", str(out)]) == 2
     assert main(["--ratios", "0.9,x", "--out-dir", str(out)]) == 2
     assert main(["--set", "omega_ratio=1", "--out-dir", str(out)]) == 2
