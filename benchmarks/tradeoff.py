@@ -84,6 +84,9 @@ def grid(name):
         pts.append(_pt(D=d, precision="f32", tol=1e-4, dt_over_D=0.25))
     pts += [_pt(D=0.006, tol=1e-5), _pt(D=0.004, tol=1e-5), _pt(D=0.004, precision="f32"),
             _pt(D=0.004, preconditioner="jacobi")]
+    # twice the default Courant number in f64, at three resolutions
+    pts += [_pt(dt_over_D=0.25, tol=1e-4), _pt(D=0.012, dt_over_D=0.25, tol=1e-4),
+            _pt(D=0.006, dt_over_D=0.25), _pt(D=0.004, dt_over_D=0.25)]
     return pts
 
 
