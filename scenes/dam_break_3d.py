@@ -9,8 +9,8 @@ as here; the side walls (z = 0, z = depth) are the only 3D feature.
     python -m taichi_mps scenes/dam_break_3d.py --set D=0.01 --set end_time=0.4 --vtu
 
 The default (D = 0.01 m, depth 0.1 m) has 4,500 fluid, 6,880 wall and 15,728 dummy particles (L as built
-0.15 m). When the surge hits the right wall a few particles (6 by t = 0.4 s) slip out through the tank's
-bottom corners and are counted as lost; ``--set collision_distance=0.75`` stops that (docs/3d.md).
+0.15 m). With the collision distance 0.75 D (the default) the surge's impact on the right wall keeps
+every particle in (with 0.5 D, MPS-Basic's value, a few slipped out through the bottom corners; docs/3d.md).
 """
 import taichi_mps as tm
 

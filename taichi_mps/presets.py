@@ -23,13 +23,14 @@ PRESETS = {
                  about="1.5x the spacing (0.44x the particles in 2D), dt with it, tol 1e-4, f32"),
     "balanced": dict(D_scale=1.0, dt_scale=1.0, numerics={"tol": 1e-4}, precision=None,
                      about="the scene's resolution and time step, tol 1e-4"),
-    "accurate": dict(D_scale=0.5, dt_scale=1.0, numerics={"tol": 1e-5}, precision=None,
-                     about="half the spacing (4x the particles in 2D), dt halved with it, tol 1e-5"),
+    "accurate": dict(D_scale=0.75, dt_scale=1.0, numerics={"tol": 1e-5}, precision=None,
+                     about="0.75x the spacing (1.8x the particles in 2D), dt with it, tol 1e-5"),
 }
-# What they cost and gain on the dam break: docs/validation.md ("Presets"). Picked from the first
-# grid (square lattice, classic ssor). On the re-measured grid (triangular lattice, Eisenstat ssor)
-# `fast` is on the Pareto front, `balanced` equals the defaults within the timing noise, and
-# `accurate` costs ~6x without lowering the three errors measured at t <= 0.3 s: to be re-picked.
+# What they cost and gain on the dam break: docs/validation.md ("Presets"), picked from the grid of
+# 2026-12-16 (benchmarks/tradeoff.py --grid full --repeat 2, triangular lattice, Eisenstat SSOR-CG,
+# collision distance 0.75 D): `fast` and `accurate` are on the Pareto front of the front error
+# against the finest run; `balanced` gives the defaults' answers to four digits for ~10 % less time.
+# (`accurate` was D x 0.5 until then: 5x the cost, and no error lower than the defaults'.)
 
 #: the dam-break scene's defaults, on which the benchmark's points are expressed
 _DAM_BREAK = dict(D=0.008, dt_over_D=0.125)
