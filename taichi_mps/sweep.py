@@ -1,9 +1,10 @@
 """The amplitude-response sweep of the shaken tank (the study's Fig. 3): ``python -m taichi_mps.sweep``.
 
-Runs the slosh scene at each ω/ω₁ of ``--ratios`` (default the study's 17 values), by default all
-cases batched in one Simulation (one set of Taichi fields, one kernel launch per step phase for all
-cases, per-case forcing, free-surface flags, solver scalars and convergence); ``--sequential`` runs them
-one after another instead (same results within solver tolerance, for timing). Writes into ``--out-dir``:
+Runs the slosh scene at each ω/ω₁ of ``--ratios`` (default the study's 17 values), the cases batched
+(one Simulation holds several cases: one set of Taichi fields, one kernel launch per step phase for
+all of them, per-case forcing, free-surface flags, solver scalars and convergence), by default in one
+worker process a cpu core (``--workers``); ``--sequential`` runs them one after another instead (same
+results within solver tolerance, for timing). Writes into ``--out-dir``:
 
 * ``case_NN_rR.RRR/probes.csv``, ``summary.json`` per case (eta_left, eta_right, eta_mean; A*, …),
 * ``sweep.csv`` — one row per case: omega_ratio, omega, omega1, amplitude (A*, m), amplitude_over_l,
@@ -18,8 +19,8 @@ one after another instead (same results within solver tolerance, for timing). Wr
 cpu backend's kernel loops are serialized). The default, ``auto``, is one worker a cpu core on the cpu
 backend (at most one a case) and one process on a GPU, where batching is what fills the device.
 ``--workers 1`` keeps every case in one Simulation; its pressure solves still run side by side on the
-cpu's threads. Measured on the 2-core VM (docs/sloshing.md): 2 workers 3.1x faster than the cases one
-after another, one batched process 2.4x (17 cases x 0.3 s, wall time).
+cpu's threads. Measured on the 2-core VM (docs/sloshing.md): 2 workers 2.6-3.1x faster than the cases
+one after another, one batched process 2.2-2.4x (17 cases x 0.3 s, wall time).
 
 ``--ramp`` adds two cases to the batch that sweep ω/ω₁ slowly up and down across the ratio range
 within one run each (the experiment's protocol); their per-cycle crests are drawn on the plot.
@@ -78,8 +79,8 @@ def parser():
     ap.add_argument("--out-dir", default=os.path.join("out", "sweep"), help="output folder (default out/sweep)")
     ap.add_argument("--scene", default=None, help="scene file (default scenes/slosh.py)")
     ap.add_argument("--workers", default="auto",
-                    help="processes to spread the cases over (each runs its share batched; default 1). "
-                         "auto (default): one a cpu core on the cpu backend, 1 on a GPU")
+                    help="processes to spread the cases over, each running its share batched: a whole "
+                         "number, or auto (default): one a cpu core on the cpu backend, 1 on a GPU")
     ap.add_argument("--ramp", action="store_true",
                     help="also run two ramped cases (ω/ω₁ slowly up and down across the ratio range)")
     ap.add_argument("--no-plot", dest="plot", action="store_false", help="skip sweep.png")

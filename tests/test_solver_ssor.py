@@ -125,18 +125,23 @@ def test_eisenstat_iterates_equal_reference_iterates(one_case):
                                    atol=1e-9 * np.abs(x_ref).max())
 
 
-def test_single_fast_path_equals_batched_kernel(one_case):
-    """n_cases == 1: the register fast path and the general per-case kernel do the same arithmetic."""
-    sim = one_case
+def assert_same_solves(sim, attr, values, tol=1e-10):
+    """Solve the assembled system from P = 0 with a new ssor solver for each value of the solver
+    attribute ``attr``: the same iteration counts, residuals and bit-identical pressures."""
     out = []
-    for fast in (True, False):
+    for v in values:
         s = CGSolver(sim.system, sim.pres, "ssor", OMEGA)
-        s.single_fast_path = fast
+        setattr(s, attr, v)
         sim.pres.fill(0)
-        it, res = s.solve(1e-10, 10000)
-        out.append((int(it[0]), float(res[0]), sim.pres.to_numpy()))
+        it, res = s.solve(tol, 10000)
+        out.append((it.tolist(), res.tolist(), sim.pres.to_numpy()))
     assert out[0][0] == out[1][0] and out[0][1] == out[1][1]
     np.testing.assert_array_equal(out[0][2], out[1][2])
+
+
+def test_single_fast_path_equals_batched_kernel(one_case):
+    """n_cases == 1: the one-case fast path and the general per-case kernel do the same arithmetic."""
+    assert_same_solves(one_case, "single_fast_path", (True, False))
 
 
 def test_converged_warm_start_takes_no_iteration(one_case):
@@ -191,12 +196,4 @@ def test_batched_cases_on_threads_equal_one_thread(scene_path):
     """The batched solve runs each case on its own cpu thread: the same arithmetic as one after
     another on one thread, so the same iteration counts and bit-identical pressures."""
     sim = assembled([dam(scene_path), dam(scene_path, L=0.1), dam(scene_path, L=0.12)])
-    out = []
-    for par in (False, True):
-        s = CGSolver(sim.system, sim.pres, "ssor", OMEGA)
-        s.parallel_cases = par
-        sim.pres.fill(0)
-        it, res = s.solve(1e-10, 10000)
-        out.append((it.tolist(), res.tolist(), sim.pres.to_numpy()))
-    assert out[0][0] == out[1][0] and out[0][1] == out[1][1]
-    np.testing.assert_array_equal(out[0][2], out[1][2])
+    assert_same_solves(sim, "parallel_cases", (False, True))
