@@ -64,7 +64,7 @@ class Simulation(MPSOperators):
         self.p = s0.p
         shared = ("D", "dt", "re_over_D", "re_laplacian_over_D", "rho", "weight", "beta", "gamma", "alpha", "source", "mixed_gamma", "preconditioner", "ssor_omega", "solver", "tol",
                   "max_iter", "gradient", "clamp_negative", "collision", "collision_distance",
-                  "restitution", "g", "lattice")
+                  "restitution", "g", "lattice", "reorder_interval")
         for s in scenes[1:]:
             for key in shared:
                 if s.p[key] != s0.p[key] or s.dim != s0.dim:
@@ -105,6 +105,13 @@ class Simulation(MPSOperators):
         self._upload()
         self.t = 0.0
         self.steps = 0
+        self.reorder_interval = int(p.reorder_interval)
+        # sort cells 0.6 D wide: strips about as high as the rows of the initial lattice, so that
+        # memory runs along rows of particles as it does at the start (measured on the sloshing
+        # tank at t = 3.4 s: CG iterations 90 unsorted, 68 sorted by 2.4 D cells, 51 by 0.6 D)
+        self.reorder_cell = 0.6 * self.D
+        self.order = np.arange(self.n)   # particle (original index) held by each memory slot
+        self._slot = None                # memory slot of each particle (None: the identity)
         self.last_iterations = np.zeros(self.n_cases, np.int32)
         self.last_residual = np.zeros(self.n_cases)
         self.grid.build()
@@ -370,14 +377,51 @@ class Simulation(MPSOperators):
         """Advance n time steps."""
         p = self.p
         for _ in range(n):
+            if self.reorder_interval > 0 and self.steps > 0 and self.steps % self.reorder_interval == 0:
+                self.reorder()
             self.assemble_pressure_system()
             self.last_iterations, self.last_residual = self.solver.solve(float(p.tol), int(p.max_iter))
             self.correct(self.dt)
             self.steps += 1
             self.t = self.steps * self.dt
 
+    def reorder(self):
+        """Re-sort the particles in memory by rows of small cells (``reorder_cell``, within each case),
+        so that neighbours sit near each other in memory again: over a long run the particles mix,
+        the neighbour loops lose their cache locality and the ssor sweeps (which follow memory
+        order) their good ordering — the CG needs twice the iterations it needs at the start.
+        Particles stay in their case's block; lost ones go to the end of it. Reads (positions(),
+        kinds(), ...) keep the particles' original order. A host-side sort, run every
+        ``reorder_interval`` steps, not every step."""
+        x = self.x.to_numpy().astype(np.float64)
+        kind = self.kind.to_numpy()
+        cs = self.case0                                  # a slot keeps its case (blocks never mix)
+        local = x.copy()
+        local[:, 0] -= self.case_offset[cs]
+        ok = np.isfinite(local).all(axis=1) & (kind != LOST)
+        cell = np.zeros((self.n, self.dim), np.int64)
+        if not hasattr(self, "_case_lo"):             # each case's own origin: its order as if alone
+            p0 = self.pos0.copy()
+            p0[:, 0] -= self.case_offset[cs]
+            self._case_lo = np.array([p0[cs == c].min(axis=0) for c in range(self.n_cases)])
+        cell[ok] = np.floor((local[ok] - self._case_lo[cs[ok]]) / self.reorder_cell).astype(np.int64)
+        big = np.iinfo(np.int64).max
+        cell[~ok] = big
+        # lexsort: the last key is the primary one: case, then y (rows), then z, then x
+        keys = [cell[:, 0]] + ([cell[:, 2]] if self.dim == 3 else []) + [cell[:, 1], cs]
+        perm = np.lexsort(keys)                          # new slot j takes the particle of slot perm[j]
+        for f in (self.x, self.v, self.pres, self.kind, self.nd, self.surface):
+            f.from_numpy(np.ascontiguousarray(f.to_numpy()[perm]))
+        self.order = self.order[perm]
+        self._slot = np.empty(self.n, np.int64)
+        self._slot[self.order] = np.arange(self.n)
+        self.grid.build()                                # lists in the new slots
+
     # ------------------------------------------------------------------ reads
     def _sel(self, arr, case):
+        """``arr`` per memory slot → per particle in the original order, one case or all."""
+        if self._slot is not None:
+            arr = arr[self._slot]
         return arr if case is None else arr[self.case0 == case]
 
     def positions(self, case=None, local=True):
@@ -402,7 +446,7 @@ class Simulation(MPSOperators):
         return self._sel(self.surface.to_numpy(), case)
 
     def lost(self):
-        k = self.kind.to_numpy()
+        k = self._sel(self.kind.to_numpy(), None)
         return np.bincount(self.case0[k == LOST], minlength=self.n_cases)
 
     def overflows(self):
