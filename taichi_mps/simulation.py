@@ -112,6 +112,11 @@ class Simulation(MPSOperators):
         self.reorder_cell = 0.6 * self.D
         self.order = np.arange(self.n)   # particle (original index) held by each memory slot
         self._slot = None                # memory slot of each particle (None: the identity)
+        # each case's own origin for the sort cells (in its scene's coordinates): a case is
+        # ordered the same in a batch as alone
+        local0 = self.pos0.copy()
+        local0[:, 0] -= self.case_offset[self.case0]
+        self._case_lo = np.array([local0[self.case0 == c].min(axis=0) for c in range(self.n_cases)])
         self.last_iterations = np.zeros(self.n_cases, np.int32)
         self.last_residual = np.zeros(self.n_cases)
         self.grid.build()
@@ -393,25 +398,21 @@ class Simulation(MPSOperators):
         Particles stay in their case's block; lost ones go to the end of it. Reads (positions(),
         kinds(), ...) keep the particles' original order. A host-side sort, run every
         ``reorder_interval`` steps, not every step."""
-        x = self.x.to_numpy().astype(np.float64)
-        kind = self.kind.to_numpy()
+        fields = (self.x, self.v, self.pres, self.kind, self.nd, self.surface)
+        state = [f.to_numpy() for f in fields]
         cs = self.case0                                  # a slot keeps its case (blocks never mix)
-        local = x.copy()
+        local = state[0].astype(np.float64)
         local[:, 0] -= self.case_offset[cs]
-        ok = np.isfinite(local).all(axis=1) & (kind != LOST)
+        ok = np.isfinite(local).all(axis=1) & (state[3] != LOST)
         cell = np.zeros((self.n, self.dim), np.int64)
-        if not hasattr(self, "_case_lo"):             # each case's own origin: its order as if alone
-            p0 = self.pos0.copy()
-            p0[:, 0] -= self.case_offset[cs]
-            self._case_lo = np.array([p0[cs == c].min(axis=0) for c in range(self.n_cases)])
         cell[ok] = np.floor((local[ok] - self._case_lo[cs[ok]]) / self.reorder_cell).astype(np.int64)
         big = np.iinfo(np.int64).max
         cell[~ok] = big
         # lexsort: the last key is the primary one: case, then y (rows), then z, then x
         keys = [cell[:, 0]] + ([cell[:, 2]] if self.dim == 3 else []) + [cell[:, 1], cs]
         perm = np.lexsort(keys)                          # new slot j takes the particle of slot perm[j]
-        for f in (self.x, self.v, self.pres, self.kind, self.nd, self.surface):
-            f.from_numpy(np.ascontiguousarray(f.to_numpy()[perm]))
+        for f, a in zip(fields, state):
+            f.from_numpy(np.ascontiguousarray(a[perm]))
         self.order = self.order[perm]
         self._slot = np.empty(self.n, np.int64)
         self._slot[self.order] = np.arange(self.n)
