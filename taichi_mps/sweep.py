@@ -327,7 +327,7 @@ def main(argv=None):
     try:
         if workers > 1:
             if not args.quiet:
-                print(f"sweep: {len(scenes)} cases over {workers} worker processes, "
+                print(f"sweep: {len(scenes)} cases over {min(workers, len(scenes))} worker processes, "
                       f"{'batched' if args.batched else 'one by one'} in each (progress: worker 1's "
                       f"{len(specs[0::workers])} cases)", flush=True)
             summaries, timing = run_parallel(scene_path, specs, out_dirs, workers, batched=args.batched,
