@@ -29,7 +29,7 @@ def init(arch="cpu", precision=None, debug=False):
     fp = ti.f64 if precision == "f64" else ti.f32
     with _captured_stderr() as noise:
         ti.init(arch=getattr(ti, arch), default_fp=fp, default_ip=ti.i32, offline_cache=True,
-                debug=debug, log_level=ti.WARN, random_seed=0)
+                debug=debug, log_level=ti.WARN, random_seed=0, fast_math=fast_math(arch))
     used = ti.lang.impl.current_cfg().arch
     used_name = {ti.x64: "cpu", ti.arm64: "cpu", ti.cuda: "cuda", ti.vulkan: "vulkan",
                  ti.metal: "metal", ti.opengl: "opengl"}.get(used, str(used))
@@ -47,6 +47,16 @@ def init(arch="cpu", precision=None, debug=False):
             raise BackendError(f"--precision f64 is not supported by {used_name} here; use --precision f32")
     _current.update(arch=used_name, precision=precision, real=fp)
     return used_name, precision
+
+
+def fast_math(arch):
+    """Taichi's fast_math (LLVM's unsafe floating-point flags), off on the cpu. With it, LLVM
+    vectorizes the short neighbour loops (15-40 entries, gathered) and their reductions, which is
+    slower here: measured on a 2-core VM (9 sloshing cases, 27,108 particles, t = 1.5 s) the
+    collision kernel took 5.4 ms with it and 1.2 ms without, the pressure solve 52.5 ms and 41.3 ms
+    (the same iterations). Strict IEEE arithmetic also makes the cpu results independent of the
+    vectorizer's choices. GPUs keep it (their fast division and square root)."""
+    return arch not in ("cpu",)
 
 
 class _Captured:

@@ -2,7 +2,9 @@
 
 Particles are binned by atomic allocation into fixed-capacity cells (no prefix scan: Taichi's
 PrefixSumExecutor raises on cpu and is wrong on lavapipe), then each particle that needs one gets a
-neighbour list of every particle within ``cutoff`` from the 3^d surrounding cells. The domain is open
+neighbour list of every particle within ``cutoff`` from the 3^d surrounding cells: its fluid and wall
+neighbours first (``npres``: those that carry pressure), then its dummy ones (up to ``nnbr``), so that
+the loops of the pressure, viscosity and gradient models read no particle kind. The domain is open
 upwards: a splash that rises above it stays in the top row of cells (the distance test keeps the lists
 exact) and falls back. Particles that leave it sideways or downwards (through or over a wall) become
 LOST, leave every list and are counted; cell or list overflows are counted too and reported by the
@@ -40,7 +42,8 @@ class NeighbourGrid:
         self.count = ti.field(ti.i32, self.shape)
         self.cells = ti.field(ti.i32, self.shape + (self.cap,))
         self.nbr = ti.field(ti.i32, (self.n, self.K))
-        self.nnbr = ti.field(ti.i32, self.n)
+        self.nnbr = ti.field(ti.i32, self.n)    # neighbours of i: nbr[i, 0:nnbr[i]] ...
+        self.npres = ti.field(ti.i32, self.n)   # ... the fluid and wall ones first, nbr[i, 0:npres[i]]
         self.overflow = ti.field(ti.i32, 2)   # [cell overflows, neighbour-list overflows]
         self.newly_lost = ti.field(ti.i32, ())
 
@@ -87,7 +90,8 @@ class NeighbourGrid:
                         self.overflow[0] += 1
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
-            k = 0
+            k = 0     # fluid and wall neighbours, from the front of the row
+            kd = 0    # dummy neighbours, from the back (moved behind the others below)
             if self.kind[i] != LOST and self.kind[i] != DUMMY:
                 p = self.x[i]
                 c = self.cell_of(p)
@@ -101,12 +105,19 @@ class NeighbourGrid:
                         for s in range(ti.min(self.count[cc], self.cap)):
                             j = self.cells[cc, s]
                             if j != i and (self.x[j] - p).norm_sqr() < self.cutoff * self.cutoff:
-                                if k < self.K:
-                                    self.nbr[i, k] = j
-                                    k += 1
+                                if k + kd < self.K:
+                                    if self.kind[j] == DUMMY:
+                                        kd += 1
+                                        self.nbr[i, self.K - kd] = j
+                                    else:
+                                        self.nbr[i, k] = j
+                                        k += 1
                                 else:
                                     self.overflow[1] += 1
-            self.nnbr[i] = k
+                for q in range(kd):   # the dummies to k ... k + kd − 1 (the source lies at or after the target)
+                    self.nbr[i, k + q] = self.nbr[i, self.K - kd + q]
+            self.npres[i] = k
+            self.nnbr[i] = k + kd
 
     def neighbour_sets(self):
         """Host copy of the lists as a list of sets (tests and debugging)."""

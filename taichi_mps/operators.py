@@ -10,11 +10,12 @@ With w the weight, n⁰ and λ the lattice reference values and d the dimension:
 
 ``MPSOperators`` is mixed into :class:`~taichi_mps.simulation.Simulation`; it needs ``x``, ``kind``,
 ``grid`` (neighbour lists), ``re``, ``n0``, ``lap_coef`` = 2d/(λn⁰), ``grad_coef`` = d/n⁰.
-The lists reach r_e + skin; every model checks the exact distance through w (zero beyond r_e).
+The lists reach r_e + skin; every model checks the exact distance (w is zero beyond r_e). The models
+over fluid and wall neighbours read the front of each list (``grid.npres``), no particle kind.
 """
 import taichi as ti
 
-from .particles import FLUID, LOST, WALL
+from .particles import FLUID, WALL
 from .weight import weight
 
 
@@ -30,6 +31,13 @@ class MPSOperators:
         return weight(r, self.re_lap, self.kind_id)
 
     @ti.func
+    def w_over_r2(self, rij):
+        """w(r) / r² of the gradient models (0 for r = 0 or r ≥ r_e; no jump, see weight.py)."""
+        r2 = rij.norm_sqr()
+        r2s = ti.select(r2 > 0, r2, 1)
+        return self.w(ti.sqrt(r2)) / r2s
+
+    @ti.func
     def carries_pressure(self, j):
         """Fluid and wall particles take part in the PPE, the viscosity and the gradient."""
         k = self.kind[j]
@@ -38,43 +46,39 @@ class MPSOperators:
     @ti.func
     def number_density_at(self, i):
         s = ti.cast(0, self.real)
-        for k in range(self.grid.nnbr[i]):
-            j = self.grid.nbr[i, k]
-            if self.kind[j] != LOST:
-                s += self.w((self.x[j] - self.x[i]).norm())
+        xi = self.x[i]
+        for k in range(self.grid.nnbr[i]):       # every kind (the lists hold no lost particle)
+            s += self.w((self.x[self.grid.nbr[i, k]] - xi).norm())
         return s
 
     @ti.func
     def laplacian(self, f, i):
         """⟨∇²f⟩_i for a scalar or vector field f."""
         s = f[i] * 0
-        for k in range(self.grid.nnbr[i]):
+        fi, xi = f[i], self.x[i]
+        for k in range(self.grid.npres[i]):      # fluid and wall neighbours
             j = self.grid.nbr[i, k]
-            if self.carries_pressure(j):
-                s += (f[j] - f[i]) * self.w_lap((self.x[j] - self.x[i]).norm())
+            s += (f[j] - fi) * self.w_lap((self.x[j] - xi).norm())
         return self.lap_coef * s
 
     @ti.func
     def neighbourhood_min(self, f, i):
         m = f[i]
-        for k in range(self.grid.nnbr[i]):
+        xi = self.x[i]
+        for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
-            if self.carries_pressure(j) and (self.x[j] - self.x[i]).norm() < self.re:
-                m = ti.min(m, f[j])
+            m = ti.min(m, ti.select((self.x[j] - xi).norm_sqr() < self.re * self.re, f[j], m))
         return m
 
     @ti.func
     def gradient(self, f, i, base):
         """⟨∇f⟩_i with φ̂_i = base."""
         g = ti.Vector.zero(self.real, self.dim)
-        for k in range(self.grid.nnbr[i]):
+        xi = self.x[i]
+        for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
-            if self.carries_pressure(j):
-                rij = self.x[j] - self.x[i]
-                r2 = rij.norm_sqr()
-                wij = self.w(ti.sqrt(r2))
-                if wij > 0:
-                    g += (f[j] - base) * rij * wij / r2
+            rij = self.x[j] - xi
+            g += (f[j] - base) * rij * self.w_over_r2(rij)
         return self.grad_coef * g
 
     @ti.func
@@ -82,28 +86,22 @@ class MPSOperators:
         """Corrected MPS: (d/n⁰) Σ_j ((f_i + f_j) − (f̂_i + f̂_j)) (r_j − r_i) w / r_ij² — the pair terms
         are antisymmetric, so pressure forces conserve momentum (Khayyer & Gotoh 2008)."""
         g = ti.Vector.zero(self.real, self.dim)
-        for k in range(self.grid.nnbr[i]):
+        xi, ci = self.x[i], f[i] - fmin[i]
+        for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
-            if self.carries_pressure(j):
-                rij = self.x[j] - self.x[i]
-                r2 = rij.norm_sqr()
-                wij = self.w(ti.sqrt(r2))
-                if wij > 0:
-                    g += ((f[i] + f[j]) - (fmin[i] + fmin[j])) * rij * wij / r2
+            rij = self.x[j] - xi
+            g += (ci + (f[j] - fmin[j])) * rij * self.w_over_r2(rij)
         return self.grad_coef * g
 
     @ti.func
     def divergence(self, f, i):
         """⟨∇·u⟩_i = (d/n⁰) Σ_j (u_j − u_i)·(r_j − r_i) w / r_ij²."""
         s = ti.cast(0, self.real)
-        for k in range(self.grid.nnbr[i]):
+        fi, xi = f[i], self.x[i]
+        for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
-            if self.carries_pressure(j):
-                rij = self.x[j] - self.x[i]
-                r2 = rij.norm_sqr()
-                wij = self.w(ti.sqrt(r2))
-                if wij > 0:
-                    s += (f[j] - f[i]).dot(rij) * wij / r2
+            rij = self.x[j] - xi
+            s += (f[j] - fi).dot(rij) * self.w_over_r2(rij)
         return self.grad_coef * s
 
     # kernels that apply the models to any field (tests, post-processing)

@@ -234,15 +234,16 @@ class Simulation(MPSOperators):
         for i in range(self.n):
             if self.kind[i] == FLUID:
                 du = ti.Vector.zero(self.real, self.dim)
-                for k in range(self.grid.nnbr[i]):
+                xi, vi = self.x[i], self.v[i]
+                for k in range(self.grid.nnbr[i]):       # every kind (the lists hold no lost particle)
                     j = self.grid.nbr[i, k]
-                    if self.kind[j] != LOST:
-                        rij = self.x[j] - self.x[i]
-                        dist = rij.norm()
-                        if 0 < dist < cd:
-                            vn = (self.v[i] - self.v[j]).dot(rij) / dist
-                            if vn > 0:
-                                du -= k1 * vn * rij / dist
+                    rij = self.x[j] - xi
+                    d2 = rij.norm_sqr()
+                    if 0 < d2 < cd * cd:
+                        dist = ti.sqrt(d2)
+                        vn = (vi - self.v[j]).dot(rij) / dist
+                        if vn > 0:
+                            du -= k1 * vn * rij / dist
                 self.dv[i] = du
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
@@ -270,26 +271,32 @@ class Simulation(MPSOperators):
             if self.carries_pressure(i) and self.surface[i] == 0:
                 self.system.add_row(i)
                 diag = ti.cast(0, self.real)
-                m = 0
                 over = 0
-                # couplings to lower-numbered rows first, then higher (the ssor sweeps use each half)
-                for half in ti.static(range(2)):
-                    if ti.static(half == 1):
-                        self.system.nlow[i] = m
-                    for k in range(self.grid.nnbr[i]):
-                        j = self.grid.nbr[i, k]
-                        if self.carries_pressure(j) and (j > i) == (half == 1):
-                            wij = self.w_lap((self.x[j] - self.x[i]).norm())
-                            if wij > 0:
-                                a = self.lap_coef * wij
-                                diag += a
-                                if self.surface[j] == 0:
-                                    if m < self.system.K:
-                                        self.system.col[i, m] = j
-                                        self.system.coef[i, m] = a
-                                        m += 1
-                                    else:
-                                        over += 1
+                # couplings to lower-numbered rows (the ssor sweeps use each part on its own) from the
+                # front of the row, to higher-numbered ones from its back, moved behind them below;
+                # every neighbour is written to the next free slot and kept by the counts, no jump
+                K = ti.static(self.system.K)
+                lo = 0
+                up = 0
+                xi = self.x[i]
+                for k in range(self.grid.npres[i]):       # fluid and wall neighbours
+                    j = self.grid.nbr[i, k]
+                    a = self.lap_coef * self.w_lap((self.x[j] - xi).norm())
+                    diag += a
+                    keep = (a > 0) & (self.surface[j] == 0)
+                    if lo + up < K:
+                        slot = ti.select(j > i, K - 1 - up, lo)
+                        self.system.col[i, slot] = j
+                        self.system.coef[i, slot] = a
+                        lo += ti.select(keep & (j < i), 1, 0)
+                        up += ti.select(keep & (j > i), 1, 0)
+                    elif keep:
+                        over += 1
+                for q in range(up):   # the source lies at or after the target
+                    self.system.col[i, lo + q] = self.system.col[i, K - up + q]
+                    self.system.coef[i, lo + q] = self.system.coef[i, K - up + q]
+                self.system.nlow[i] = lo
+                m = lo + up
                 if over > 0:   # one atomic per row, outside the neighbour loop (lavapipe drops the row otherwise)
                     self.grid.overflow[1] += over
                 self.system.ncol[i] = m
@@ -315,20 +322,23 @@ class Simulation(MPSOperators):
             if ti.static(self.clamp):
                 if self.pres[i] < 0:
                     self.pres[i] = 0
-        ti.loop_config(serialize=self.serial)
-        for i in range(self.n):
-            pm = self.pres[i]
-            if ti.static(self.stabilized):
+        if ti.static(self.cmps):     # the pair terms need P̂ of both particles: one loop for P̂
+            ti.loop_config(serialize=self.serial)
+            for i in range(self.n):
+                pm = self.pres[i]
                 if self.carries_pressure(i):
                     pm = self.neighbourhood_min(self.pres, i)
-            self.pmin[i] = pm
+                self.pmin[i] = pm
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
             if self.kind[i] == FLUID:
                 if ti.static(self.cmps):
                     self.dv[i] = -dt / self.rho * self.gradient_cmps(self.pres, self.pmin, i)
                 else:
-                    self.dv[i] = -dt / self.rho * self.gradient(self.pres, i, self.pmin[i])
+                    pm = self.pres[i]
+                    if ti.static(self.stabilized):
+                        pm = self.neighbourhood_min(self.pres, i)
+                    self.dv[i] = -dt / self.rho * self.gradient(self.pres, i, pm)
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
             if self.kind[i] == FLUID:
