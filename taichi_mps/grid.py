@@ -39,8 +39,10 @@ class NeighbourGrid:
             cell_capacity = 16 if self.dim == 2 else 48
         self.cap = int(cell_capacity)
         self.K = int(max_neighbours)
-        self.count = ti.field(ti.i32, self.shape)
+        self.count = ti.field(ti.i32, self.shape)                 # fluid and wall particles
         self.cells = ti.field(ti.i32, self.shape + (self.cap,))
+        self.dcount = ti.field(ti.i32, self.shape)                # dummy particles
+        self.dcells = ti.field(ti.i32, self.shape + (self.cap,))
         self.nbr = ti.field(ti.i32, (self.n, self.K))
         self.nnbr = ti.field(ti.i32, self.n)    # neighbours of i: nbr[i, 0:nnbr[i]] ...
         self.npres = ti.field(ti.i32, self.n)   # ... the fluid and wall ones first, nbr[i, 0:npres[i]]
@@ -70,54 +72,72 @@ class NeighbourGrid:
 
     @ti.kernel
     def build(self):
-        """Bin all particles, drop those outside the domain, then list neighbours within cutoff."""
+        """Bin all particles (dummies into cells of their own), drop those outside the domain, then
+        list the neighbours within cutoff: fluid and wall ones first, then the dummies."""
         ti.loop_config(serialize=self.serial)
         for I in ti.grouped(ti.ndrange(*self.shape)):
             self.count[I] = 0
+            self.dcount[I] = 0
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
-            if self.kind[i] != LOST:
+            kd = self.kind[i]
+            if kd != LOST:
                 p = self.x[i]
                 if not self.inside(p):
                     self.kind[i] = LOST
                     self.newly_lost[None] += 1
                 else:
                     c = self.cell_of(p)
-                    slot = ti.atomic_add(self.count[c], 1)
-                    if slot < self.cap:
-                        self.cells[c, slot] = i
+                    if kd == DUMMY:
+                        slot = ti.atomic_add(self.dcount[c], 1)
+                        if slot < self.cap:
+                            self.dcells[c, slot] = i
+                        else:
+                            self.overflow[0] += 1
                     else:
-                        self.overflow[0] += 1
+                        slot = ti.atomic_add(self.count[c], 1)
+                        if slot < self.cap:
+                            self.cells[c, slot] = i
+                        else:
+                            self.overflow[0] += 1
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
-            k = 0     # fluid and wall neighbours, from the front of the row
-            kd = 0    # dummy neighbours, from the back (moved behind the others below)
+            k = 0
+            over = 0
             if self.kind[i] != LOST and self.kind[i] != DUMMY:
                 p = self.x[i]
                 c = self.cell_of(p)
-                for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * self.dim)))):
-                    cc = c + off
-                    ok = True
-                    for d in ti.static(range(self.dim)):
-                        if cc[d] < 0 or cc[d] >= self.shape[d]:
-                            ok = False
-                    if ok:
-                        for s in range(ti.min(self.count[cc], self.cap)):
-                            j = self.cells[cc, s]
-                            if j != i and (self.x[j] - p).norm_sqr() < self.cutoff * self.cutoff:
-                                if k + kd < self.K:
-                                    if self.kind[j] == DUMMY:
-                                        kd += 1
-                                        self.nbr[i, self.K - kd] = j
-                                    else:
-                                        self.nbr[i, k] = j
-                                        k += 1
-                                else:
-                                    self.overflow[1] += 1
-                for q in range(kd):   # the dummies to k ... k + kd − 1 (the source lies at or after the target)
-                    self.nbr[i, k + q] = self.nbr[i, self.K - kd + q]
-            self.npres[i] = k
-            self.nnbr[i] = k + kd
+                k, over = self._gather(i, p, c, self.cells, self.count, k, over)
+                self.npres[i] = k
+                k, over = self._gather(i, p, c, self.dcells, self.dcount, k, over)
+            else:
+                self.npres[i] = 0
+            self.nnbr[i] = k
+            if over > 0:   # one atomic per particle, outside the neighbour loops
+                self.overflow[1] += over
+
+    @ti.func
+    def _gather(self, i, p, c, cells: ti.template(), count: ti.template(), k, over):
+        """Append to i's list the particles of ``cells`` in the 3^d cells around cell c that lie
+        within cutoff of p. Every candidate is written to the next free slot and kept by the count,
+        without a jump (whether a candidate is near is unpredictable, and the mispredicted branch
+        cost more than the test itself)."""
+        for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * self.dim)))):
+            cc = c + off
+            ok = True
+            for d in ti.static(range(self.dim)):
+                if cc[d] < 0 or cc[d] >= self.shape[d]:
+                    ok = False
+            if ok:
+                for s in range(ti.min(count[cc], self.cap)):
+                    j = cells[cc, s]
+                    near = (j != i) & ((self.x[j] - p).norm_sqr() < self.cutoff * self.cutoff)
+                    if k < self.K:
+                        self.nbr[i, k] = j
+                        k += ti.select(near, 1, 0)
+                    elif near:
+                        over += 1
+        return k, over
 
     def neighbour_sets(self):
         """Host copy of the lists as a list of sets (tests and debugging)."""

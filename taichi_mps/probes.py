@@ -29,7 +29,7 @@ class ProbeKernels:
     @ti.func
     def connected(self, i):
         m = 0
-        for k in range(self.sim.grid.nnbr[i]):
+        for k in range(self.sim.grid.npres[i]):       # fluid and wall neighbours
             j = self.sim.grid.nbr[i, k]
             if self.sim.kind[j] == FLUID and (self.sim.x[j] - self.sim.x[i]).norm() < self.sim.re:
                 m += 1

@@ -50,8 +50,9 @@ NUMERICS = {
     "g": 9.81,                 # gravity [m/s^2], along -y
     "probe_interval": 0.01,    # simulated seconds between probe records
     "frame_interval": 0.02,    # simulated seconds between movie frames
-    "reorder_interval": 0,     # steps between re-sorting the particles in memory by grid cell (0: never);
-                               # reads keep the original order (Simulation.reorder)
+    "reorder_interval": 20,    # steps between re-sorting the particles in memory by rows of cells (0: never):
+                               # fewer CG iterations and faster neighbour loops; reads keep the original
+                               # order (Simulation.reorder)
 }
 NUMERICS.update(GUARD_DEFAULTS)  # run-time guard thresholds (guards.py: Courant, viscous, solver)
 

@@ -117,6 +117,8 @@ class Simulation(MPSOperators):
         local0 = self.pos0.copy()
         local0[:, 0] -= self.case_offset[self.case0]
         self._case_lo = np.array([local0[self.case0 == c].min(axis=0) for c in range(self.n_cases)])
+        self._sort_origin = self._case_lo[self.case0]     # ... per slot, in memory coordinates
+        self._sort_origin[:, 0] += self.case_offset[self.case0]
         self.last_iterations = np.zeros(self.n_cases, np.int32)
         self.last_residual = np.zeros(self.n_cases)
         self.grid.build()
@@ -177,6 +179,9 @@ class Simulation(MPSOperators):
         self.case_force = ti.Vector.field(d, real, nc)
         self.max_speed = ti.field(real, nc)
         self.bad = ti.field(ti.i32, ())
+        self._tv = ti.Vector.field(d, real, (n, 2))       # scratch of reorder(): x, v
+        self._ts = ti.field(real, (n, 2))                 # ... P, n*
+        self._ti = ti.field(ti.i32, (n, 2))               # ... kind, free-surface flag
         # list capacities: the lattice neighbour count within the radius, with room for compression
         K = lattice_count(self.cutoff / self.D, d)
         # a cell of side 'cutoff' holds up to (floor(cutoff/D) + 1)^d lattice particles (r_e,lap = 4 D:
@@ -377,12 +382,15 @@ class Simulation(MPSOperators):
         self.case_force.from_numpy(self._force_buf.astype(np.float64 if self.precision == "f64" else np.float32))
 
     def assemble_pressure_system(self):
-        """Steps 1-4 of a time step: forcing, explicit move, neighbour grid, collision, n* and the PPE
-        rows (``self.system``), ready for the solve (tests inspect the system at this point)."""
+        """Steps 1-4 of a time step: forcing, explicit move, (memory re-sort when due), neighbour
+        grid, collision, n* and the PPE rows (``self.system``), ready for the solve (tests inspect
+        the system at this point)."""
         dt = self.dt
         if self._forced:
             self.set_forces(self.t)
         self.explicit(dt)
+        if self.reorder_interval > 0 and self.steps > 0 and self.steps % self.reorder_interval == 0:
+            self.reorder(rebuild=False)      # the grid is rebuilt next, in the new slots
         self.grid.build()
         if self.p.collision:
             self.collide(dt)
@@ -392,41 +400,63 @@ class Simulation(MPSOperators):
         """Advance n time steps."""
         p = self.p
         for _ in range(n):
-            if self.reorder_interval > 0 and self.steps > 0 and self.steps % self.reorder_interval == 0:
-                self.reorder()
             self.assemble_pressure_system()
             self.last_iterations, self.last_residual = self.solver.solve(float(p.tol), int(p.max_iter))
             self.correct(self.dt)
             self.steps += 1
             self.t = self.steps * self.dt
 
-    def reorder(self):
+    def reorder(self, rebuild=True):
         """Re-sort the particles in memory by rows of small cells (``reorder_cell``, within each case),
         so that neighbours sit near each other in memory again: over a long run the particles mix,
         the neighbour loops lose their cache locality and the ssor sweeps (which follow memory
-        order) their good ordering — the CG needs twice the iterations it needs at the start.
-        Particles stay in their case's block; lost ones go to the end of it. Reads (positions(),
-        kinds(), ...) keep the particles' original order. A host-side sort, run every
-        ``reorder_interval`` steps, not every step."""
-        fields = (self.x, self.v, self.pres, self.kind, self.nd, self.surface)
-        state = [f.to_numpy() for f in fields]
-        cs = self.case0                                  # a slot keeps its case (blocks never mix)
-        local = state[0].astype(np.float64)
-        local[:, 0] -= self.case_offset[cs]
-        ok = np.isfinite(local).all(axis=1) & (state[3] != LOST)
-        cell = np.zeros((self.n, self.dim), np.int64)
-        cell[ok] = np.floor((local[ok] - self._case_lo[cs[ok]]) / self.reorder_cell).astype(np.int64)
-        big = np.iinfo(np.int64).max
-        cell[~ok] = big
-        # lexsort: the last key is the primary one: case, then y (rows), then z, then x
-        keys = [cell[:, 0]] + ([cell[:, 2]] if self.dim == 3 else []) + [cell[:, 1], cs]
-        perm = np.lexsort(keys)                          # new slot j takes the particle of slot perm[j]
-        for f, a in zip(fields, state):
-            f.from_numpy(np.ascontiguousarray(a[perm]))
+        order) their good ordering — the CG needs more iterations with every step after a sort
+        (measured, 9 sloshing cases at t = 1.5 s: 43.7 in the first 10 steps after a sort, 57.0 in
+        the tenth ten). Particles stay in their case's block; lost ones go to the end of it. Reads
+        (positions(), kinds(), ...) keep the particles' original order. The order is found on the
+        host (one copy of x and kind), the fields are permuted on the device; ``rebuild`` rebuilds
+        the neighbour lists for the new slots (the time step builds them next anyway)."""
+        x = self.x.to_numpy().astype(np.float64)
+        ok = np.isfinite(x).all(axis=1) & (self.kind.to_numpy() != LOST)
+        # one integer key a slot: case, then the row of sort cells (y), then z, then x; lost
+        # particles (and any non-finite position) go to the end of their case's block
+        bits = 48 // self.dim
+        top = (1 << bits) - 1
+        cell = np.floor((x - self._sort_origin) / self.reorder_cell)
+        cell[~ok] = top
+        cell = np.clip(cell, 0, top).astype(np.int64)
+        key = self.case0.astype(np.int64) << 48
+        axes = (1, 2, 0) if self.dim == 3 else (1, 0)
+        for n, a in enumerate(axes):
+            key |= cell[:, a] << (bits * (self.dim - 1 - n))
+        perm = np.argsort(key, kind="stable")            # new slot j takes the particle of slot perm[j]
+        self._permute(perm.astype(np.int32))
         self.order = self.order[perm]
         self._slot = np.empty(self.n, np.int64)
         self._slot[self.order] = np.arange(self.n)
-        self.grid.build()                                # lists in the new slots
+        if rebuild:
+            self.grid.build()                            # lists in the new slots
+
+    @ti.kernel
+    def _permute(self, perm: ti.types.ndarray()):
+        """Slot j takes the particle of slot perm[j]: x, v, P, kind, n*, free-surface flag."""
+        ti.loop_config(serialize=self.serial)
+        for j in range(self.n):
+            k = perm[j]
+            self._tv[j, 0] = self.x[k]
+            self._tv[j, 1] = self.v[k]
+            self._ts[j, 0] = self.pres[k]
+            self._ts[j, 1] = self.nd[k]
+            self._ti[j, 0] = self.kind[k]
+            self._ti[j, 1] = self.surface[k]
+        ti.loop_config(serialize=self.serial)
+        for j in range(self.n):
+            self.x[j] = self._tv[j, 0]
+            self.v[j] = self._tv[j, 1]
+            self.pres[j] = self._ts[j, 0]
+            self.nd[j] = self._ts[j, 1]
+            self.kind[j] = self._ti[j, 0]
+            self.surface[j] = self._ti[j, 1]
 
     # ------------------------------------------------------------------ reads
     def _sel(self, arr, case):

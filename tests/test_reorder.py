@@ -12,7 +12,8 @@ def reads(sim):
 
 
 def test_reorder_keeps_every_read_and_sorts_memory_by_cell(scene_path):
-    sim = tm.Simulation(tm.load_scene(scene_path("dam_break.py"), {"D": 0.02, "end_time": 1.0}))
+    sim = tm.Simulation(tm.load_scene(scene_path("dam_break.py"), {"D": 0.02, "end_time": 1.0,
+                                                                   "reorder_interval": 0}))
     sim.step(150)                                    # the column has collapsed: memory order mixed
     before = reads(sim)
     x_mem = sim.x.to_numpy()
