@@ -31,11 +31,18 @@ class MPSOperators:
         return weight(r, self.re_lap, self.kind_id)
 
     @ti.func
-    def w_over_r2(self, rij):
-        """w(r) / r² of the gradient models (0 for r = 0 or r ≥ r_e; no jump, see weight.py)."""
+    def w_over_r2(self, i, k, rij, stored: ti.template()):
+        """w(r) / r² of the gradient models for entry k of i's list, rij = r_j − r_i (0 for r = 0 or
+        r ≥ r_e; no jump, see weight.py). ``stored``: w from ``pair_w`` (the last assemble's, at the
+        same positions: the same value, without the square root and the division)."""
         r2 = rij.norm_sqr()
         r2s = ti.select(r2 > 0, r2, 1)
-        return self.w(ti.sqrt(r2)) / r2s
+        w = r2 * 0
+        if ti.static(stored):
+            w = self.pair_w[i, k]
+        else:
+            w = self.w(ti.sqrt(r2))
+        return w / r2s
 
     @ti.func
     def carries_pressure(self, j):
@@ -44,11 +51,16 @@ class MPSOperators:
         return k == FLUID or k == WALL
 
     @ti.func
-    def number_density_at(self, i):
+    def number_density_at(self, i, store: ti.template()):
+        """n_i; ``store``: keep each neighbour's w in ``pair_w[i, k]`` for the PPE rows and the
+        gradient at the same positions."""
         s = ti.cast(0, self.real)
         xi = self.x[i]
         for k in range(self.grid.nnbr[i]):       # every kind (the lists hold no lost particle)
-            s += self.w((self.x[self.grid.nbr[i, k]] - xi).norm())
+            wij = self.w((self.x[self.grid.nbr[i, k]] - xi).norm())
+            if ti.static(store):
+                self.pair_w[i, k] = wij
+            s += wij
         return s
 
     @ti.func
@@ -71,18 +83,18 @@ class MPSOperators:
         return m
 
     @ti.func
-    def gradient(self, f, i, base):
-        """⟨∇f⟩_i with φ̂_i = base."""
+    def gradient(self, f, i, base, stored: ti.template()):
+        """⟨∇f⟩_i with φ̂_i = base (``stored``: the weights of the last assemble, see w_over_r2)."""
         g = ti.Vector.zero(self.real, self.dim)
         xi = self.x[i]
         for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
             rij = self.x[j] - xi
-            g += (f[j] - base) * rij * self.w_over_r2(rij)
+            g += (f[j] - base) * rij * self.w_over_r2(i, k, rij, stored)
         return self.grad_coef * g
 
     @ti.func
-    def gradient_cmps(self, f, fmin, i):
+    def gradient_cmps(self, f, fmin, i, stored: ti.template()):
         """Corrected MPS: (d/n⁰) Σ_j ((f_i + f_j) − (f̂_i + f̂_j)) (r_j − r_i) w / r_ij² — the pair terms
         are antisymmetric, so pressure forces conserve momentum (Khayyer & Gotoh 2008)."""
         g = ti.Vector.zero(self.real, self.dim)
@@ -90,7 +102,7 @@ class MPSOperators:
         for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
             rij = self.x[j] - xi
-            g += (ci + (f[j] - fmin[j])) * rij * self.w_over_r2(rij)
+            g += (ci + (f[j] - fmin[j])) * rij * self.w_over_r2(i, k, rij, stored)
         return self.grad_coef * g
 
     @ti.func
@@ -101,7 +113,7 @@ class MPSOperators:
         for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
             rij = self.x[j] - xi
-            s += (f[j] - fi).dot(rij) * self.w_over_r2(rij)
+            s += (f[j] - fi).dot(rij) * self.w_over_r2(i, k, rij, False)
         return self.grad_coef * s
 
     # kernels that apply the models to any field (tests, post-processing)
@@ -118,4 +130,4 @@ class MPSOperators:
                 base = f[i]
                 if ti.static(stabilized):
                     base = self.neighbourhood_min(f, i)
-                out[i] = self.gradient(f, i, base)
+                out[i] = self.gradient(f, i, base, False)

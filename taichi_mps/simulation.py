@@ -179,6 +179,7 @@ class Simulation(MPSOperators):
         self.case_force = ti.Vector.field(d, real, nc)
         self.max_speed = ti.field(real, nc)
         self.bad = ti.field(ti.i32, ())
+        self._assembled = False
         self._tv = ti.Vector.field(d, real, (n, 2))       # scratch of reorder(): x, v
         self._ts = ti.field(real, (n, 2))                 # ... P, n*
         self._ti = ti.field(ti.i32, (n, 2))               # ... kind, free-surface flag
@@ -188,6 +189,7 @@ class Simulation(MPSOperators):
         # 125 in 3D); the fixed 16 / 48 overflowed at once there
         cap = max(16 if d == 2 else 48, int(math.ceil(1.8 * (math.floor(self.cutoff / self.D) + 1) ** d)))
         self.grid = NeighbourGrid(self.x, self.kind, self.domain[0], self.domain[1], self.cutoff, K, cap)
+        self.pair_w = ti.field(real, (n, K))   # w(r_ij) of each list entry at the last assemble
         KM = lattice_count(self.re_lap / self.D, d)
         self.system = PressureSystem(n, nc, KM, self.case, real)
         if self.p.solver == "cg":
@@ -257,7 +259,7 @@ class Simulation(MPSOperators):
                 self.x[i] += dt * self.dv[i]
 
     @ti.kernel
-    def assemble(self, dt_arg: ti.f64):
+    def _assemble(self, dt_arg: ti.f64):
         """n*, free-surface flags (n* < β n⁰ → Dirichlet P = 0), and the rows of
         −⟨∇²P⟩_i + (ρα/Δt²) P_i = γ (ρ/Δt²)(n*_i − n⁰)/n⁰  on fluid + wall particles."""
         dt = ti.cast(dt_arg, self.real)   # the host passes f64; compute in the working precision
@@ -265,7 +267,7 @@ class Simulation(MPSOperators):
         for i in range(self.n):
             s = ti.cast(0, self.real)
             if self.carries_pressure(i):
-                s = self.number_density_at(i)
+                s = self.number_density_at(i, True)
             self.nd[i] = s
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
@@ -286,7 +288,12 @@ class Simulation(MPSOperators):
                 xi = self.x[i]
                 for k in range(self.grid.npres[i]):       # fluid and wall neighbours
                     j = self.grid.nbr[i, k]
-                    a = self.lap_coef * self.w_lap((self.x[j] - xi).norm())
+                    wij = ti.cast(0, self.real)
+                    if ti.static(self.re_lap == self.re):
+                        wij = self.pair_w[i, k]          # stored by the number density above
+                    else:
+                        wij = self.w_lap((self.x[j] - xi).norm())
+                    a = self.lap_coef * wij
                     diag += a
                     keep = (a > 0) & (self.surface[j] == 0)
                     if lo + up < K:
@@ -318,8 +325,22 @@ class Simulation(MPSOperators):
                 self.system.b[i] = 0
                 self.pres[i] = 0
 
+    def assemble(self, dt):
+        """n*, free surface and the PPE rows at the current positions (``_assemble``)."""
+        self._assemble(dt)
+        self._assembled = True
+
+    def correct(self, dt):
+        """The pressure-gradient correction (``_correct``), at the positions of the last
+        ``assemble``, whose pair weights it reuses; it moves the particles, so it needs a new
+        ``assemble`` before it runs again."""
+        if not self._assembled:
+            raise RuntimeError("Simulation.correct needs Simulation.assemble at the current positions first")
+        self._correct(dt)
+        self._assembled = False
+
     @ti.kernel
-    def correct(self, dt_arg: ti.f64):
+    def _correct(self, dt_arg: ti.f64):
         """P ← max(P, 0) (option); u' = −(Δt/ρ)⟨∇P⟩; u = u* + u'; r = r* + Δt u' (fluid)."""
         dt = ti.cast(dt_arg, self.real)   # the host passes f64; compute in the working precision
         ti.loop_config(serialize=self.serial)
@@ -338,12 +359,12 @@ class Simulation(MPSOperators):
         for i in range(self.n):
             if self.kind[i] == FLUID:
                 if ti.static(self.cmps):
-                    self.dv[i] = -dt / self.rho * self.gradient_cmps(self.pres, self.pmin, i)
+                    self.dv[i] = -dt / self.rho * self.gradient_cmps(self.pres, self.pmin, i, True)
                 else:
                     pm = self.pres[i]
                     if ti.static(self.stabilized):
                         pm = self.neighbourhood_min(self.pres, i)
-                    self.dv[i] = -dt / self.rho * self.gradient(self.pres, i, pm)
+                    self.dv[i] = -dt / self.rho * self.gradient(self.pres, i, pm, True)
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
             if self.kind[i] == FLUID:

@@ -102,6 +102,7 @@ def test_operators_3d_against_analytic_fields():
     P = 5000.0 + x @ a
     sim.x.from_numpy(x)              # 'explicit' moved the particles; the lists are built at x
     sim.grid.build()
+    sim.assemble(dt)                 # the correction reuses the pair weights of the assemble
     sim.pres.from_numpy(P)
     sim.correct(dt)
     grad = -sim.dv.to_numpy() * sim.rho / dt
@@ -115,6 +116,7 @@ def test_stabilized_gradient_3d_linear_field():
     x = sim.positions()
     a = np.array([-800.0, 2500.0, 1500.0])
     P = 5000.0 + x @ a
+    sim.assemble(sim.dt)             # the correction reuses the pair weights of the assemble
     sim.pres.from_numpy(P)
     sim.correct(sim.dt)
     grad = -sim.dv.to_numpy() * sim.rho / sim.dt
