@@ -19,8 +19,8 @@ results within solver tolerance, for timing). Writes into ``--out-dir``:
 cpu backend's kernel loops are serialized). The default, ``auto``, is one worker a cpu core on the cpu
 backend (at most one a case) and one process on a GPU, where batching is what fills the device.
 ``--workers 1`` keeps every case in one Simulation; its pressure solves still run side by side on the
-cpu's threads. Measured on the 2-core VM (docs/sloshing.md): 2 workers 2.6-3.1x faster than the cases
-one after another, one batched process 2.2-2.4x (17 cases x 0.3 s, wall time).
+cpu's threads. Measured on a 2-core VM (docs/sloshing.md): 2 workers 3.2x faster than the cases one
+after another, one batched process 2.1x (17 cases x 0.3 s, wall time; 2.8x and 1.6x in the time loop).
 
 ``--ramp`` adds two cases to the batch that sweep ω/ω₁ slowly up and down across the ratio range
 within one run each (the experiment's protocol); their per-cycle crests are drawn on the plot.
