@@ -213,8 +213,18 @@ class Simulation(MPSOperators):
         self._force_buf = np.zeros((self.n_cases, self.dim))
 
     # ------------------------------------------------------------------ kernels
+    def explicit(self, dt):
+        """The explicit step (``_explicit``); it moves the particles."""
+        self._explicit(dt)
+        self._assembled = False
+
+    def collide(self, dt):
+        """The collision correction (``_collide``); it moves the particles."""
+        self._collide(dt)
+        self._assembled = False
+
     @ti.kernel
-    def explicit(self, dt_arg: ti.f64):
+    def _explicit(self, dt_arg: ti.f64):
         """u* = u + Δt (ν ⟨∇²u⟩ + g + f_ext);  r* = r + Δt u*  (fluid particles)."""
         dt = ti.cast(dt_arg, self.real)   # the host passes f64; compute in the working precision
         g = ti.Vector(self.gravity)
@@ -230,7 +240,7 @@ class Simulation(MPSOperators):
                 self.x[i] += dt * self.v[i]
 
     @ti.kernel
-    def collide(self, dt_arg: ti.f64):
+    def _collide(self, dt_arg: ti.f64):
         """Pairs closer than collision_distance·D that approach lose (1+e)/2 of their normal
         relative velocity (equal masses; walls count as fluid of the same density, at rest):
         u_i −= (1+e)/2 ((u_i − u_j)·e_ij) e_ij  for (u_i − u_j)·e_ij > 0 (MPS-Basic)."""
@@ -452,6 +462,7 @@ class Simulation(MPSOperators):
             key |= cell[:, a] << (bits * (self.dim - 1 - n))
         perm = np.argsort(key, kind="stable")            # new slot j takes the particle of slot perm[j]
         self._permute(perm.astype(np.int32))
+        self._assembled = False                          # the stored pair weights are by slot
         self.order = self.order[perm]
         self._slot = np.empty(self.n, np.int64)
         self._slot[self.order] = np.arange(self.n)

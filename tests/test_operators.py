@@ -146,3 +146,8 @@ def test_correction_with_stored_weights_equals_the_gradient_model(scene_path, gr
         np.testing.assert_allclose(got[fluid], expect[fluid], rtol=1e-10, atol=1e-12 * np.abs(expect).max())
     with pytest.raises(RuntimeError, match="assemble"):
         sim.correct(sim.dt)                # the particles moved: the stored weights are stale
+    for move in (lambda: sim.explicit(sim.dt), lambda: sim.collide(sim.dt), sim.reorder):
+        sim.assemble(sim.dt)
+        move()                             # moves the particles (or their slots) after the assemble
+        with pytest.raises(RuntimeError, match="assemble"):
+            sim.correct(sim.dt)
