@@ -9,7 +9,8 @@ With w the weight, n⁰ and λ the lattice reference values and d the dimension:
   with φ̂_i = min(φ_i, φ_j over the neighbourhood) (stabilised) or φ̂_i = φ_i (plain).
 
 ``MPSOperators`` is mixed into :class:`~taichi_mps.simulation.Simulation`; it needs ``x``, ``kind``,
-``grid`` (neighbour lists), ``re``, ``n0``, ``lap_coef`` = 2d/(λn⁰), ``grad_coef`` = d/n⁰.
+``grid`` (neighbour lists), ``re``, ``n0``, ``lap_coef`` = 2d/(λn⁰), ``grad_coef`` = d/n⁰, and
+``pair_w`` (one real a list entry) for the models that store or reuse the pair weights.
 The lists reach r_e + skin; every model checks the exact distance (w is zero beyond r_e). The models
 over fluid and wall neighbours read the front of each list (``grid.npres``), no particle kind.
 """
