@@ -89,17 +89,9 @@ class NeighbourGrid:
                 else:
                     c = self.cell_of(p)
                     if kd == DUMMY:
-                        slot = ti.atomic_add(self.dcount[c], 1)
-                        if slot < self.cap:
-                            self.dcells[c, slot] = i
-                        else:
-                            self.overflow[0] += 1
+                        self._bin(i, c, self.dcells, self.dcount)
                     else:
-                        slot = ti.atomic_add(self.count[c], 1)
-                        if slot < self.cap:
-                            self.cells[c, slot] = i
-                        else:
-                            self.overflow[0] += 1
+                        self._bin(i, c, self.cells, self.count)
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
             k = 0
@@ -115,6 +107,15 @@ class NeighbourGrid:
             self.nnbr[i] = k
             if over > 0:   # one atomic per particle, outside the neighbour loops
                 self.overflow[1] += over
+
+    @ti.func
+    def _bin(self, i, c, cells: ti.template(), count: ti.template()):
+        """Put particle i into cell c of ``cells`` (an overflow is counted)."""
+        slot = ti.atomic_add(count[c], 1)
+        if slot < self.cap:
+            cells[c, slot] = i
+        else:
+            self.overflow[0] += 1
 
     @ti.func
     def _gather(self, i, p, c, cells: ti.template(), count: ti.template(), k, over):

@@ -28,8 +28,10 @@ PRESETS = {
 }
 # What they cost and gain on the dam break: docs/validation.md ("Presets"), picked from the grid of
 # 2026-12-16 (benchmarks/tradeoff.py --grid full --repeat 2, triangular lattice, Eisenstat SSOR-CG,
-# collision distance 0.75 D): `fast` and `accurate` are on the Pareto front of the front error
-# against the finest run; `balanced` gives the defaults' answers to four digits for ~10 % less time.
+# collision distance 0.75 D, code 2c110ba): `fast` and `accurate` were on or next to the Pareto front
+# of the front error against the finest run; `balanced` gives the defaults' answers to four digits
+# for ~10 % less time. In the grid re-measured on the slower VM (code 8b9fc32) `accurate` is on the
+# front and `fast` saves only 26 % of the defaults' time (per-step fixed costs at 674 particles).
 # (`accurate` was D x 0.5 until then: 5x the cost, and no error lower than the defaults'.)
 
 #: the dam-break scene's defaults, on which the benchmark's points are expressed
