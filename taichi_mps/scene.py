@@ -31,8 +31,9 @@ NUMERICS = {
     "mixed_gamma": 0.05,       # weight of the density term in the mixed source (Tanaka & Masunaga 2010)
     "alpha": 0.45e-9,          # compressibility [1/Pa] added to the PPE diagonal as rho*alpha/dt^2
     "solver": "cg",            # cg (preconditioned conjugate gradient) or jacobi (Jacobi iteration)
-    "preconditioner": "auto",  # of cg: jacobi, ssor (sequential sweeps: cpu only), auto = ssor on cpu
+    "preconditioner": "auto",  # of cg: jacobi, ssor or mic (sequential sweeps: cpu only), auto = mic on cpu
     "ssor_omega": 1.7,         # relaxation factor of the ssor preconditioner (0 < omega < 2)
+    "mic_tau": 0.97,           # mic: modified incomplete Cholesky, share of the dropped fill moved to the diagonal (0..1)
     "tol": 1e-7,               # relative residual |b - A p| / |b| of the pressure solve
     "max_iter": 2000,          # iteration cap of the pressure solve
     "lattice": "auto",         # initial particle lattice, one particle per D^d: hex (2D triangular; the square
@@ -57,7 +58,7 @@ NUMERICS = {
 NUMERICS.update(GUARD_DEFAULTS)  # run-time guard thresholds (guards.py: Courant, viscous, solver)
 
 CHOICES = {"weight": ("standard", "linear"), "solver": ("cg", "jacobi"), "source": ("density", "mixed"),
-           "preconditioner": ("auto", "jacobi", "ssor"),
+           "preconditioner": ("auto", "jacobi", "ssor", "mic"),
            "lattice": ("auto", "square", "hex"), "gradient": ("stabilized", "plain", "cmps")}
 
 
@@ -292,6 +293,10 @@ class Scene:
             raise SceneError(f"beta={p.beta}: use 0 < beta <= 1 (default 0.97)")
         if p.tol <= 0 or p.max_iter < 1:
             raise SceneError("tol must be > 0 and max_iter >= 1")
+        if not 0 < p.ssor_omega < 2:
+            raise SceneError(f"ssor_omega={p.ssor_omega}: use 0 < ssor_omega < 2 (default 1.7)")
+        if not 0 <= p.mic_tau <= 1:
+            raise SceneError(f"mic_tau={p.mic_tau}: use 0 <= mic_tau <= 1 (default 0.97)")
         for key, choices in CHOICES.items():
             if p[key] not in choices:
                 raise SceneError(f"{key}={p[key]}: use one of {', '.join(choices)}")

@@ -62,7 +62,7 @@ class Simulation(MPSOperators):
         s0 = scenes[0]
         self.dim = s0.dim
         self.p = s0.p
-        shared = ("D", "dt", "re_over_D", "re_laplacian_over_D", "rho", "weight", "beta", "gamma", "alpha", "source", "mixed_gamma", "preconditioner", "ssor_omega", "solver", "tol",
+        shared = ("D", "dt", "re_over_D", "re_laplacian_over_D", "rho", "weight", "beta", "gamma", "alpha", "source", "mixed_gamma", "preconditioner", "ssor_omega", "mic_tau", "solver", "tol",
                   "max_iter", "gradient", "clamp_negative", "collision", "collision_distance",
                   "restitution", "g", "lattice", "reorder_interval")
         for s in scenes[1:]:
@@ -195,8 +195,9 @@ class Simulation(MPSOperators):
         if self.p.solver == "cg":
             pre = self.p.preconditioner
             if pre == "auto":
-                pre = "ssor" if self.serial else "jacobi"
-            self.solver = SOLVERS["cg"](self.system, self.pres, pre, float(self.p.ssor_omega))
+                pre = "mic" if self.serial else "jacobi"
+            self.solver = SOLVERS["cg"](self.system, self.pres, pre, float(self.p.ssor_omega),
+                                        tau=float(self.p.mic_tau))
         else:
             self.solver = SOLVERS[self.p.solver](self.system, self.pres)
 

@@ -112,6 +112,9 @@ def test_unknown_set_name_lists_valid_names(tmp_path, capfd):
     ("max_iter=1.5", "expected a int"),
     ("collision=maybe", "expected a bool"),
     ("solver=lu", "use one of cg, jacobi"),
+    ("preconditioner=ilu", "use one of auto, jacobi, ssor, mic"),
+    ("ssor_omega=2", "use 0 < ssor_omega < 2"),
+    ("mic_tau=1.5", "use 0 <= mic_tau <= 1"),
     ("D", "write NAME=VALUE"),
 ])
 def test_set_wrong_type(tmp_path, capfd, item, expect):

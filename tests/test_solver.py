@@ -15,7 +15,7 @@ def assembled(solver, scene_path, tol=1e-10, preconditioner="auto"):
     return sim
 
 
-@pytest.mark.parametrize("solver,pre", [("cg", "jacobi"), ("cg", "ssor"), ("jacobi", "auto")])
+@pytest.mark.parametrize("solver,pre", [("cg", "jacobi"), ("cg", "ssor"), ("cg", "mic"), ("jacobi", "auto")])
 def test_iterative_matches_direct(solver, pre, scene_path):
     sim = assembled(solver, scene_path, preconditioner=pre)
     if solver == "cg":

@@ -1,8 +1,9 @@
-"""ssor-PCG with Eisenstat's trick against a plain numpy ssor-PCG on the assembled dense system.
+"""ssor- and mic-PCG with Eisenstat's trick against a plain numpy PCG on the assembled dense system.
 
-The reference is the textbook algorithm (q = A d, z = M⁻¹ r with M = (D/ω + L) (D/ω)⁻¹ (D/ω + U)),
-run on each case's block of ``PressureSystem.to_dense()`` with the solver's stopping rule
-(|r|₂ ≤ tol |b|₂ tested after every iteration, at most max_iter iterations)."""
+The reference is the textbook algorithm (q = A d, z = M⁻¹ r with M = (E + L) E⁻¹ (E + U); ssor:
+E = D/ω; mic: E from the modified incomplete Cholesky recurrence, computed here row by row from the
+dense matrix), run on each case's block of ``PressureSystem.to_dense()`` with the solver's stopping
+rule (|r|₂ ≤ tol |b|₂ tested after every iteration, at most max_iter iterations)."""
 import os
 
 import numpy as np
@@ -12,16 +13,36 @@ import taichi_mps as tm
 from taichi_mps.solver import CGSolver
 
 OMEGA = 1.7
+TAU = 0.97
 SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes")
 
 
-def reference_ssor_pcg(A, b, x0, omega, tol, max_iter):
-    """Returns (x, iterations, relative residual |b − A x| / |b|, residual history)."""
-    Dw = np.diag(np.diag(A)) / omega
-    C = Dw + np.tril(A, -1)                      # D/ω + L
+def mic_diagonal(A, tau, safe=CGSolver.MIC_SAFE):
+    """E of MIC(0) in the form M = (E + L) E⁻¹ (E + U): row by row, E_i = D_i − Σ_{j<i} a_ij
+    ((1 − τ) a_ji + τ Σ_{k>j} a_jk) / E_j (τ = 0: the diagonal of M equals that of A; τ = 1: its row
+    sums equal A's); a row whose E_i < safe · D_i keeps D_i."""
+    n = len(A)
+    D = np.diag(A)
+    upper = np.triu(A, 1).sum(axis=1)
+    E = np.zeros(n)
+    for i in range(n):
+        j = np.nonzero(A[i, :i])[0]
+        e = D[i] - np.sum(A[i, j] * ((1 - tau) * A[j, i] + tau * upper[j]) / E[j])
+        E[i] = e if e >= safe * D[i] else D[i]
+    return E
+
+
+def reference_diagonal(A, pre):
+    return np.diag(A) / OMEGA if pre == "ssor" else mic_diagonal(A, TAU)
+
+
+def reference_pcg(A, b, x0, E, tol, max_iter):
+    """PCG with M = (E + L) E⁻¹ (E + U). Returns (x, iterations, relative residual |b − A x| / |b|,
+    residual history)."""
+    C = np.diag(E) + np.tril(A, -1)              # E + L
     Ci = np.linalg.inv(C)
-    Cti = np.linalg.inv(Dw + np.triu(A, 1))      # (D/ω + U)⁻¹
-    dw = np.diag(Dw)
+    Cti = np.linalg.inv(np.diag(E) + np.triu(A, 1))      # (E + U)⁻¹
+    dw = E
 
     def precondition(r):
         return Cti @ (dw * (Ci @ r))
@@ -77,9 +98,11 @@ def one_case():
     return assembled(tm.load_scene(os.path.join(SCENES, "dam_break.py"), {"D": 0.02, "ssor_omega": OMEGA}))
 
 
-@pytest.mark.parametrize("variant,fast", [("eisenstat", True), ("eisenstat", False), ("classic", True)])
+@pytest.mark.parametrize("pre,variant,fast", [("ssor", "eisenstat", True), ("ssor", "eisenstat", False),
+                                              ("ssor", "classic", True), ("mic", "eisenstat", True),
+                                              ("mic", "eisenstat", False)])
 @pytest.mark.parametrize("warm", [False, True])
-def test_ssor_matches_reference_pcg(one_case, variant, fast, warm):
+def test_matches_reference_pcg(one_case, pre, variant, fast, warm):
     sim = one_case
     ((idx, A, b),), _, _ = case_blocks(sim)
     tol = 1e-9
@@ -88,13 +111,13 @@ def test_ssor_matches_reference_pcg(one_case, variant, fast, warm):
     p0 = np.zeros(sim.n)
     if warm:       # a warm start near the solution (what the time loop passes)
         p0[idx] = exact * (1 + 0.01 * rng.standard_normal(len(idx)))
-    x_ref, it_ref, res_ref, _ = reference_ssor_pcg(A, b, p0[idx], OMEGA, tol, 10000)
-    solver = CGSolver(sim.system, sim.pres, "ssor", OMEGA, variant=variant)
+    x_ref, it_ref, res_ref, _ = reference_pcg(A, b, p0[idx], reference_diagonal(A, pre), tol, 10000)
+    solver = CGSolver(sim.system, sim.pres, pre, OMEGA, variant=variant, tau=TAU)
     solver.single_fast_path = fast
     sim.pres.from_numpy(p0)
     it, res = solver.solve(tol, 10000)
     got = sim.pres.to_numpy()
-    assert solver.variant == variant
+    assert solver.variant == variant and solver.preconditioner == pre
     assert res[0] <= tol
     assert abs(int(it[0]) - it_ref) <= 1, (it[0], it_ref)
     if not warm:
@@ -110,13 +133,15 @@ def test_ssor_matches_reference_pcg(one_case, variant, fast, warm):
     assert np.all(got[rest] == 0)               # particles outside the system keep P = 0
 
 
-def test_eisenstat_iterates_equal_reference_iterates(one_case):
+@pytest.mark.parametrize("pre", ["ssor", "mic"])
+def test_eisenstat_iterates_equal_reference_iterates(one_case, pre):
     """Stopped after k iterations (max_iter = k), P and the residual are the reference's k-th."""
     sim = one_case
     ((idx, A, b),), _, _ = case_blocks(sim)
-    solver = CGSolver(sim.system, sim.pres, "ssor", OMEGA)
+    solver = CGSolver(sim.system, sim.pres, pre, OMEGA, tau=TAU)
+    E = reference_diagonal(A, pre)
     for k in (1, 2, 5, 11):
-        x_ref, _, _, hist = reference_ssor_pcg(A, b, np.zeros(len(idx)), OMEGA, 1e-14, k)
+        x_ref, _, _, hist = reference_pcg(A, b, np.zeros(len(idx)), E, 1e-14, k)
         sim.pres.fill(0)
         it, res = solver.solve(1e-14, k)
         assert it[0] == k                        # max_iter is exact
@@ -160,21 +185,25 @@ def test_variant_names(one_case):
     with pytest.raises(ValueError, match="variant"):
         CGSolver(sim.system, sim.pres, "ssor", OMEGA, variant="fast")
     assert CGSolver(sim.system, sim.pres, "jacobi", OMEGA).variant is None
-    assert sim.solver.preconditioner == "ssor" and sim.solver.variant == "eisenstat"
+    assert sim.solver.preconditioner == "mic" and sim.solver.variant == "eisenstat"   # auto on cpu
+    assert CGSolver(sim.system, sim.pres, "mic", OMEGA, variant="classic").variant == "eisenstat"
+    with pytest.raises(ValueError, match="preconditioner"):
+        CGSolver(sim.system, sim.pres, "ilu", OMEGA)
 
 
-@pytest.mark.parametrize("variant", ["eisenstat", "classic"])
-def test_batched_cases_match_reference_each(scene_path, variant):
+@pytest.mark.parametrize("pre,variant", [("ssor", "eisenstat"), ("ssor", "classic"), ("mic", "eisenstat")])
+def test_batched_cases_match_reference_each(scene_path, pre, variant):
     """Two cases in one system: each converges at its own count, equal (±1) to the reference
     solve of its block alone; the case done first stays frozen while the other goes on."""
     sim = assembled([dam(scene_path), dam(scene_path, L=0.1)])
     blocks, A, rhs = case_blocks(sim)
     tol = 1e-10
-    solver = CGSolver(sim.system, sim.pres, "ssor", OMEGA, variant=variant)
+    solver = CGSolver(sim.system, sim.pres, pre, OMEGA, variant=variant, tau=TAU)
     sim.pres.fill(0)
     it, res = solver.solve(tol, 10000)
     got = sim.pres.to_numpy()
-    refs = [reference_ssor_pcg(Ac, bc, np.zeros(len(idx)), OMEGA, tol, 10000) for idx, Ac, bc in blocks]
+    refs = [reference_pcg(Ac, bc, np.zeros(len(idx)), reference_diagonal(Ac, pre), tol, 10000)
+            for idx, Ac, bc in blocks]
     assert refs[0][1] != refs[1][1]              # one case converges first
     for c, (idx, Ac, bc) in enumerate(blocks):
         x_ref, it_ref, _, _ = refs[c]
