@@ -72,7 +72,7 @@ def grid(name):
     # one knob at a time around the default (D = 0.008)
     pts += [_pt(dt_over_D=0.0625), _pt(dt_over_D=0.25),
             _pt(solver="jacobi", tol=1e-3), _pt(solver="jacobi", tol=1e-5),
-            _pt(preconditioner="jacobi"), _pt(preconditioner="jacobi", tol=1e-4),
+            _pt(preconditioner="jacobi"), _pt(preconditioner="jacobi", tol=1e-4), _pt(preconditioner="ssor"),
             _pt(tol=1e-3), _pt(tol=1e-4), _pt(tol=1e-5), _pt(tol=1e-9),
             _pt(precision="f32"), _pt(weight="linear"),
             _pt(gamma=0.05), _pt(gamma=0.5), _pt(alpha=0.0), _pt(alpha=5e-9),
@@ -83,7 +83,7 @@ def grid(name):
     for d in (0.012, 0.008, 0.006):
         pts.append(_pt(D=d, precision="f32", tol=1e-4, dt_over_D=0.25))
     pts += [_pt(D=0.006, tol=1e-5), _pt(D=0.004, tol=1e-5), _pt(D=0.004, precision="f32"),
-            _pt(D=0.004, preconditioner="jacobi")]
+            _pt(D=0.004, preconditioner="jacobi"), _pt(D=0.004, preconditioner="ssor")]
     # twice the default Courant number in f64, at three resolutions
     pts += [_pt(dt_over_D=0.25, tol=1e-4), _pt(D=0.012, dt_over_D=0.25, tol=1e-4),
             _pt(D=0.006, dt_over_D=0.25), _pt(D=0.004, dt_over_D=0.25)]
@@ -251,7 +251,8 @@ def plot(rows, path, time_key, machine, presets=None):
     for ax, (key, title) in zip(axes, ERRORS):
         e = np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in ok])
         for r, ti, ei in zip(ok, t, e):
-            mk = "s" if r["solver"] == "jacobi" else ("v" if r.get("preconditioner") == "jacobi" else "o")
+            pc = r.get("preconditioner")
+            mk = "s" if r["solver"] == "jacobi" else {"jacobi": "v", "ssor": "D"}.get(pc, "o")
             c = colors[float(r["D"])]
             hollow = r["precision"] == "f32"
             ax.scatter(ti, ei, marker=mk, s=30, zorder=3, facecolors="none" if hollow else c,
@@ -277,7 +278,7 @@ def plot(rows, path, time_key, machine, presets=None):
     from matplotlib.lines import Line2D
     handles = [Line2D([], [], ls="none", marker="o", color=colors[d], label=f"D = {d:g}") for d in Ds]
     handles += [Line2D([], [], ls="none", marker=m, color="0.4", label=l)
-                for m, l in (("o", "cg (ssor on cpu)"), ("v", "cg, jacobi preconditioner"), ("s", "jacobi"))]
+                for m, l in (("o", "cg (mic on cpu)"), ("D", "cg, ssor preconditioner"), ("v", "cg, jacobi preconditioner"), ("s", "jacobi"))]
     handles += [Line2D([], [], ls="none", marker="o", mfc="none", mec="0.4", label="f32 (hollow)")]
     handles += [Line2D([], [], color="tab:red", label="Pareto front"),
                 Line2D([], [], ls="none", marker="o", mfc="none", mec="k", color="k", label="defaults")]
