@@ -174,8 +174,6 @@ class CGSolver(_SolverBase):
             self.x = ti.field(real, n)              # P by row position
             self.dw = ti.field(real, n)             # E: diag / ω (ssor) or the mic diagonal
             self.wd = ti.field(real, n)             # 1 / E
-            self.kd = ti.field(real, n)             # K = 2 E − diag
-            self.us = ti.field(real, n)             # mic: Σ of the row's upper couplings
             self.pos = ti.field(ti.i32, n)          # row position of particle i
             self.lb = ti.field(ti.i32, n)           # lower part of row m: ent[lb[m]:le[m]]
             self.le = ti.field(ti.i32, n)
@@ -185,6 +183,9 @@ class CGSolver(_SolverBase):
             self.cend = ti.field(ti.i32, nc)
             self.ecol = ti.field(ti.i32, n * system.K)   # packed couplings, columns as row positions
             self.ecoef = ti.field(real, n * system.K)
+            if self.mic:
+                self.kd = ti.field(real, n)         # K = 2 E − diag (ssor: (2 − ω) diag/ω, not stored)
+                self.us = ti.field(real, n)         # Σ of the row's upper couplings
         self.single_fast_path = True     # n_cases == 1: no per-case row ranges (eisenstat_single)
         # a batch's cases solved side by side on the cpu's threads (False: one after another on one)
         self.parallel_cases = nc > 1 and CGSolver.parallel_batches
