@@ -274,7 +274,8 @@ class CGSolver(_SolverBase):
             e = self.sys.coef[i, k]
             self.ecol[hi_new + k - nl] = self.pos[self.sys.col[i, k]]
             self.ecoef[hi_new + k - nl] = e
-            up += e
+            if ti.static(self.mic):
+                up += e
         self.lb[m], self.le[m] = lo, lo + nl
         self.ub[m], self.ue[m] = hi_new, hi
         if ti.static(self.mic):
@@ -294,8 +295,9 @@ class CGSolver(_SolverBase):
 
     @ti.func
     def _e_setup(self, r0, r1):
-        """By row position m in [r0, r1): pos (particle → m), P; ssor: E = diag/ω, 1/E, K = 2E − diag
-        (mic: E and K = 2E − diag in the packing pass, as E needs the rows before)."""
+        """By row position m in [r0, r1): pos (particle → m), P; ssor: E = diag/ω and 1/E (K is
+        (2 − ω) E, not stored; mic: E, 1/E and K = 2E − diag in the packing pass, as E needs the
+        rows before)."""
         w = ti.static(self.omega)
         for m in range(r0, r1):
             i = self.sys.rows[m]
