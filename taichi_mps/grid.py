@@ -123,21 +123,25 @@ class NeighbourGrid:
         within cutoff of p. Every candidate is written to the next free slot and kept by the count,
         without a jump (whether a candidate is near is unpredictable, and the mispredicted branch
         cost more than the test itself)."""
-        for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * self.dim)))):
-            cc = c + off
-            ok = True
-            for d in ti.static(range(self.dim)):
-                if cc[d] < 0 or cc[d] >= self.shape[d]:
-                    ok = False
-            if ok:
-                for s in range(ti.min(count[cc], self.cap)):
-                    j = cells[cc, s]
-                    near = (j != i) & ((self.x[j] - p).norm_sqr() < self.cutoff * self.cutoff)
-                    if k < self.K:
-                        self.nbr[i, k] = j
-                        k += ti.select(near, 1, 0)
-                    elif near:
-                        over += 1
+        for o in range(3 ** (self.dim - 1)):   # rows of cells: a loop (27 unrolled cells took LLVM 60 s to
+            for ox in ti.static(range(-1, 2)):  # compile in 3D), the 3 cells along x unrolled
+                cc = ti.Vector([0] * self.dim)
+                cc[0] = c[0] + ox
+                for d in ti.static(range(1, self.dim)):
+                    cc[d] = c[d] + (o // 3 ** (d - 1)) % 3 - 1
+                ok = True
+                for d in ti.static(range(self.dim)):
+                    if cc[d] < 0 or cc[d] >= self.shape[d]:
+                        ok = False
+                if ok:
+                    for s in range(ti.min(count[cc], self.cap)):
+                        j = cells[cc, s]
+                        near = (j != i) & ((self.x[j] - p).norm_sqr() < self.cutoff * self.cutoff)
+                        if k < self.K:
+                            self.nbr[i, k] = j
+                            k += ti.select(near, 1, 0)
+                        elif near:
+                            over += 1
         return k, over
 
     def neighbour_sets(self):
