@@ -93,6 +93,17 @@ class _SolverBase:
         return self.iters.to_numpy(), np.sqrt(rr / np.maximum(bb, 1e-30))
 
     @ti.func
+    def row_bound(self):
+        """Bound of the loops over system rows, ``for m in range(row_bound())`` with ``m < nrows``
+        tested inside: nrows on the serial cpu loops; elsewhere the constant n, as a loop bound read
+        from a field makes Taichi's SPIR-V backend launch 65,536 threads whatever the work (measured on
+        lavapipe: 2 ms a loop over 94 rows, 12 ms a CG iteration)."""
+        if ti.static(self.serial):
+            return self.sys.nrows[None]
+        else:
+            return self.sys.n
+
+    @ti.func
     def is_active(self, c, s, tol):
         return self.rr[c, s] > tol * tol * ti.max(self.bb[c], 1e-30)
 
@@ -441,13 +452,14 @@ class CGSolver(_SolverBase):
         """z = M⁻¹ r and rz[c, s] += r·z on the rows of active cases (all rows at the start)."""
         if ti.static(not self.ssor):
             ti.loop_config(serialize=self.serial)
-            for m in range(self.sys.nrows[None]):
-                i = self.sys.rows[m]
-                c = self.sys.case[i]
-                if ti.static(all_rows) or self.is_active(c, 1 - s, tol):
-                    z = self.r[i] / self.sys.diag[i]
-                    self.z[i] = z
-                    self.rz[c, s] += self.r[i] * z
+            for m in range(self.row_bound()):
+                if m < self.sys.nrows[None]:
+                    i = self.sys.rows[m]
+                    c = self.sys.case[i]
+                    if ti.static(all_rows) or self.is_active(c, 1 - s, tol):
+                        z = self.r[i] / self.sys.diag[i]
+                        self.z[i] = z
+                        self.rz[c, s] += self.r[i] * z
         else:
             w = ti.static(self.omega)
             ti.loop_config(serialize=True)
@@ -481,18 +493,20 @@ class CGSolver(_SolverBase):
                 self.rz[c, s] = 0
                 self.dq[c, s] = 0
         ti.loop_config(serialize=self.serial)
-        for m in range(self.sys.nrows[None]):
-            i = self.sys.rows[m]
-            c = self.sys.case[i]
-            r = self.sys.b[i] - self.sys.row_product(self.p, i)
-            self.r[i] = r
-            self.bb[c] += self.sys.b[i] * self.sys.b[i]
-            self.rr[c, 1] += r * r
+        for m in range(self.row_bound()):
+            if m < self.sys.nrows[None]:
+                i = self.sys.rows[m]
+                c = self.sys.case[i]
+                r = self.sys.b[i] - self.sys.row_product(self.p, i)
+                self.r[i] = r
+                self.bb[c] += self.sys.b[i] * self.sys.b[i]
+                self.rr[c, 1] += r * r
         self.precondition(1, tol, True)
         ti.loop_config(serialize=self.serial)
-        for m in range(self.sys.nrows[None]):
-            i = self.sys.rows[m]
-            self.d[i] = self.z[i]
+        for m in range(self.row_bound()):
+            if m < self.sys.nrows[None]:
+                i = self.sys.rows[m]
+                self.d[i] = self.z[i]
         self.flag_active(1, tol)
         return self.any_active[None]
 
@@ -511,33 +525,36 @@ class CGSolver(_SolverBase):
                     self.rz[c, s] = self.rz[c, o]
                     self.rr[c, s] = self.rr[c, o]
             ti.loop_config(serialize=self.serial)
-            for m in range(self.sys.nrows[None]):              # q = A d, d·q
-                i = self.sys.rows[m]
-                c = self.sys.case[i]
-                if self.is_active(c, o, tol):
-                    q = self.sys.row_product(self.d, i)
-                    self.q[i] = q
-                    self.dq[c, s] += self.d[i] * q
+            for m in range(self.row_bound()):              # q = A d, d·q
+                if m < self.sys.nrows[None]:
+                    i = self.sys.rows[m]
+                    c = self.sys.case[i]
+                    if self.is_active(c, o, tol):
+                        q = self.sys.row_product(self.d, i)
+                        self.q[i] = q
+                        self.dq[c, s] += self.d[i] * q
             ti.loop_config(serialize=self.serial)
-            for m in range(self.sys.nrows[None]):              # P += α d, r -= α q
-                i = self.sys.rows[m]
-                c = self.sys.case[i]
-                if self.is_active(c, o, tol):
-                    dq = self.dq[c, s]
-                    a = self.rz[c, o] / dq if dq > 0 else 0.0
-                    self.p[i] += a * self.d[i]
-                    r = self.r[i] - a * self.q[i]
-                    self.r[i] = r
-                    self.rr[c, s] += r * r
+            for m in range(self.row_bound()):              # P += α d, r -= α q
+                if m < self.sys.nrows[None]:
+                    i = self.sys.rows[m]
+                    c = self.sys.case[i]
+                    if self.is_active(c, o, tol):
+                        dq = self.dq[c, s]
+                        a = self.rz[c, o] / dq if dq > 0 else 0.0
+                        self.p[i] += a * self.d[i]
+                        r = self.r[i] - a * self.q[i]
+                        self.r[i] = r
+                        self.rr[c, s] += r * r
             self.precondition(s, tol, False)            # z = M⁻¹ r, r·z
             ti.loop_config(serialize=self.serial)
-            for m in range(self.sys.nrows[None]):              # d = z + β d
-                i = self.sys.rows[m]
-                c = self.sys.case[i]
-                if self.is_active(c, o, tol):
-                    rz_old = self.rz[c, o]
-                    beta = self.rz[c, s] / rz_old if rz_old > 0 else 0.0
-                    self.d[i] = self.z[i] + beta * self.d[i]
+            for m in range(self.row_bound()):              # d = z + β d
+                if m < self.sys.nrows[None]:
+                    i = self.sys.rows[m]
+                    c = self.sys.case[i]
+                    if self.is_active(c, o, tol):
+                        rz_old = self.rz[c, o]
+                        beta = self.rz[c, s] / rz_old if rz_old > 0 else 0.0
+                        self.d[i] = self.z[i] + beta * self.d[i]
         self.flag_active(1, tol)
         return self.any_active[None]
 
@@ -560,10 +577,11 @@ class JacobiSolver(_SolverBase):
         for c in range(self.sys.n_cases):
             self.rr[c, 1] = 0
         ti.loop_config(serialize=self.serial)
-        for m in range(self.sys.nrows[None]):
-            i = self.sys.rows[m]
-            r = self.sys.b[i] - self.sys.row_product(self.p, i)
-            self.rr[self.sys.case[i], 1] += r * r
+        for m in range(self.row_bound()):
+            if m < self.sys.nrows[None]:
+                i = self.sys.rows[m]
+                r = self.sys.b[i] - self.sys.row_product(self.p, i)
+                self.rr[self.sys.case[i], 1] += r * r
         ti.loop_config(serialize=self.serial)
         for c in range(self.sys.n_cases):
             self.active[c] = 1 if self.is_active(c, 1, tol) else 0
@@ -576,9 +594,10 @@ class JacobiSolver(_SolverBase):
             self.bb[c] = 0
             self.iters[c] = 0
         ti.loop_config(serialize=self.serial)
-        for m in range(self.sys.nrows[None]):
-            i = self.sys.rows[m]
-            self.bb[self.sys.case[i]] += self.sys.b[i] * self.sys.b[i]
+        for m in range(self.row_bound()):
+            if m < self.sys.nrows[None]:
+                i = self.sys.rows[m]
+                self.bb[self.sys.case[i]] += self.sys.b[i] * self.sys.b[i]
         self.residuals(tol)
         return self.any_active[None]
 
@@ -586,18 +605,20 @@ class JacobiSolver(_SolverBase):
     def iterate(self, tol: ti.template()) -> ti.i32:
         for _ in ti.static(range(self.unroll)):
             ti.loop_config(serialize=self.serial)
-            for m in range(self.sys.nrows[None]):
-                i = self.sys.rows[m]
-                if self.active[self.sys.case[i]]:
-                    acc = self.sys.b[i]
-                    for k in range(self.sys.ncol[i]):
-                        acc += self.sys.coef[i, k] * self.p[self.sys.col[i, k]]
-                    self.tmp[i] = acc / self.sys.diag[i]
+            for m in range(self.row_bound()):
+                if m < self.sys.nrows[None]:
+                    i = self.sys.rows[m]
+                    if self.active[self.sys.case[i]]:
+                        acc = self.sys.b[i]
+                        for k in range(self.sys.ncol[i]):
+                            acc += self.sys.coef[i, k] * self.p[self.sys.col[i, k]]
+                        self.tmp[i] = acc / self.sys.diag[i]
             ti.loop_config(serialize=self.serial)
-            for m in range(self.sys.nrows[None]):
-                i = self.sys.rows[m]
-                if self.active[self.sys.case[i]]:
-                    self.p[i] = self.tmp[i]
+            for m in range(self.row_bound()):
+                if m < self.sys.nrows[None]:
+                    i = self.sys.rows[m]
+                    if self.active[self.sys.case[i]]:
+                        self.p[i] = self.tmp[i]
         ti.loop_config(serialize=self.serial)
         for c in range(self.sys.n_cases):
             if self.active[c]:
