@@ -48,3 +48,25 @@ def test_cg_batched_cases_converge_independently(scene_path):
     assert (res <= 1e-10).all()
     assert iters[0] != iters[1]           # each case stopped at its own count
     np.testing.assert_allclose(sim.pressures(), exact, rtol=0, atol=1e-6 * np.abs(exact).max())
+
+
+@pytest.mark.parametrize("solver", ["cg", "jacobi"])
+def test_parallel_loops_match_direct(solver, scene_path, monkeypatch):
+    """The solvers as the GPU backends run them (parallel loops, loop bounds the constant n with the
+    rows tested inside, ``row_bound``), here on the cpu's thread pool: two cases batched, each against
+    the direct solve."""
+    monkeypatch.setenv("TAICHI_MPS_CPU_PARALLEL", "1")
+    a = tm.load_scene(scene_path("dam_break.py"), {"D": 0.02, "solver": solver, "tol": 1e-10, "max_iter": 50000})
+    b = tm.load_scene(scene_path("dam_break.py"), {"D": 0.02, "solver": solver, "tol": 1e-10, "max_iter": 50000,
+                                                   "L": 0.1})
+    sim = tm.Simulation([a, b])
+    assert not sim.serial
+    sim.step(3)
+    sim.assemble_pressure_system()
+    assert 0 < sim.system.nrows[None] < sim.n
+    A, rhs = sim.system.to_dense()
+    exact = np.linalg.solve(A, rhs)
+    sim.pres.fill(0)
+    iters, res = sim.solver.solve(1e-10, 50000)
+    assert (res <= 1e-10).all() and (iters > 0).all()
+    np.testing.assert_allclose(sim.pressures(), exact, rtol=0, atol=1e-6 * np.abs(exact).max())
