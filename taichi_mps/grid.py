@@ -123,12 +123,14 @@ class NeighbourGrid:
         within cutoff of p. Every candidate is written to the next free slot and kept by the count,
         without a jump (whether a candidate is near is unpredictable, and the mispredicted branch
         cost more than the test itself)."""
-        for o in range(3 ** (self.dim - 1)):   # rows of cells: a loop (27 unrolled cells took LLVM 60 s to
-            for ox in ti.static(range(-1, 2)):  # compile in 3D), the 3 cells along x unrolled
+        # the 3 columns of cells along x unrolled, the cells of a column a loop (all 3^d unrolled took
+        # LLVM 60 s to compile in 3D); the cells in the order of ndrange over the offsets (x slowest)
+        for ox in ti.static(range(-1, 2)):
+            for o in range(3 ** (self.dim - 1)):
                 cc = ti.Vector([0] * self.dim)
                 cc[0] = c[0] + ox
                 for d in ti.static(range(1, self.dim)):
-                    cc[d] = c[d] + (o // 3 ** (d - 1)) % 3 - 1
+                    cc[d] = c[d] + (o // 3 ** (self.dim - 1 - d)) % 3 - 1
                 ok = True
                 for d in ti.static(range(self.dim)):
                     if cc[d] < 0 or cc[d] >= self.shape[d]:
