@@ -4,7 +4,7 @@ Both runs use f32 (Vulkan's precision). The two backends differ only in the orde
 operations (parallel reductions and atomics on Vulkan, serial loops on cpu), so the positions must
 agree to f32 round-off. Stated tolerance, after 100 steps: 64 f32 ulps of the tank size,
 64 · ε32 · L_tank = 64 · 1.19e-7 · 0.68 m ≈ 5.2e-6 m (2.6e-4 D), for every particle and for the
-front. Measured here (lavapipe; cpu with the MIC(0), vulkan with the Jacobi preconditioner): 1.8e-7 m,
+front. Measured here (lavapipe; cpu with the MIC(0), vulkan with the Jacobi preconditioner): 1.6e-7 m,
 about the f32-vs-f64 difference on cpu (2.8e-7 m).
 Over much longer runs the difference grows (the free-surface flow amplifies round-off, as f32 against
 f64 on one backend does), which is why the check is a short one.
