@@ -97,7 +97,7 @@ class _SolverBase:
         """Bound of the loops over system rows, ``for m in range(row_bound())`` with ``m < nrows``
         tested inside: nrows on the serial cpu loops; elsewhere the constant n, as a loop bound read
         from a field makes Taichi's SPIR-V backend launch 65,536 threads whatever the work (measured on
-        lavapipe: 2 ms a loop over 94 rows, 12 ms a CG iteration)."""
+        lavapipe: 2 ms a loop over 94 rows, 10 ms a CG iteration)."""
         if ti.static(self.serial):
             return self.sys.nrows[None]
         else:
