@@ -135,16 +135,42 @@ def not_finite(q, real: ti.template()):
 
 @ti.data_oriented
 class _Scan:
-    """One kernel after every step: per-case max fluid speed into ``sim.max_speed``, and one scalar
-    back to the host (-1 if any non-dummy particle has a non-finite position, velocity or pressure,
-    else the max fluid speed over all cases): cheaper than reading a field back every step."""
+    """One kernel after every step: per-case max fluid speed into ``sim.max_speed`` and into the host
+    array ``speeds`` (a kernel argument: a field's to_numpy cost 0.2 ms a step), and one scalar back
+    (-1 if any non-dummy particle has a non-finite position, velocity or pressure, else the max fluid
+    speed over all cases)."""
 
     def __init__(self, sim):
         self.sim = sim
         self.peak = ti.field(sim.real, ())
+        self.speeds = np.zeros(sim.n_cases, np.float64 if sim.precision == "f64" else np.float32)
+
+    def scan(self):
+        """(peak or -1, per-case max fluid speeds as numpy)."""
+        if self.sim.n_cases == 1:            # one case: its speed is the peak (no array argument)
+            peak = self._scan_one()
+            if peak >= 0:
+                return peak, np.full(1, peak)
+        else:
+            peak = self._scan_all(self.speeds)
+            if peak >= 0:
+                return peak, self.speeds
+        return peak, self.sim.max_speed.to_numpy()   # non-finite somewhere: the speeds as they are
 
     @ti.kernel
-    def scan(self) -> ti.f64:
+    def _scan_one(self) -> ti.f64:
+        return self._sweep()
+
+    @ti.kernel
+    def _scan_all(self, speeds: ti.types.ndarray()) -> ti.f64:
+        out = self._sweep()
+        ti.loop_config(serialize=self.sim.serial)
+        for c in range(self.sim.n_cases):
+            speeds[c] = self.sim.max_speed[c]
+        return out
+
+    @ti.func
+    def _sweep(self):
         s = self.sim
         ti.loop_config(serialize=s.serial)
         for c in range(s.n_cases):
@@ -197,13 +223,8 @@ class Guards:
         sim = self.sim
         if self._scan is None:
             self._scan = _Scan(sim)
-        peak = self._scan.scan()
-        bad = peak < 0
-        if bad or peak * sim.dt / sim.D > min(self.courant_warn, self.courant_stop) or sim.n_cases > 1:
-            speeds = sim.max_speed.to_numpy()          # per case, only when it matters
-        else:
-            speeds = np.full(sim.n_cases, peak)
-        self.after_step(bad, speeds, sim.last_iterations, sim.last_residual)
+        peak, speeds = self._scan.scan()
+        self.after_step(peak < 0, speeds, sim.last_iterations, sim.last_residual)
 
     def warn(self, kind, message):
         n = self._counts.get(kind, 0) + 1

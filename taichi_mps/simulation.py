@@ -176,7 +176,6 @@ class Simulation(MPSOperators):
         self.case = ti.field(ti.i32, n)
         self.surface = ti.field(ti.i32, n)
         self.case_nu = ti.field(real, nc)
-        self.case_force = ti.Vector.field(d, real, nc)
         self.max_speed = ti.field(real, nc)
         self.bad = ti.field(ti.i32, ())
         self._assembled = False
@@ -209,14 +208,15 @@ class Simulation(MPSOperators):
         self.pres.fill(0)
         self.nd.fill(0)
         self.case_nu.from_numpy(np.array([float(s.p.nu) for s in self.scenes]))
-        self.case_force.fill(0)
         self._forced = any(s.body_force is not None for s in self.scenes)
-        self._force_buf = np.zeros((self.n_cases, self.dim))
+        # the body force of each case (set on the host by set_forces), passed to the explicit kernel
+        # as an argument: a field's from_numpy cost 0.2-0.35 ms a step, a kernel argument 0.03
+        self.case_force = np.zeros((self.n_cases, self.dim), np.float64 if self.precision == "f64" else np.float32)
 
     # ------------------------------------------------------------------ kernels
     def explicit(self, dt):
         """The explicit step (``_explicit``); it moves the particles."""
-        self._explicit(dt)
+        self._explicit(dt, self.case_force)
         self._assembled = False
 
     def collide(self, dt):
@@ -225,15 +225,17 @@ class Simulation(MPSOperators):
         self._assembled = False
 
     @ti.kernel
-    def _explicit(self, dt_arg: ti.f64):
-        """u* = u + Δt (ν ⟨∇²u⟩ + g + f_ext);  r* = r + Δt u*  (fluid particles)."""
+    def _explicit(self, dt_arg: ti.f64, force: ti.types.ndarray()):
+        """u* = u + Δt (ν ⟨∇²u⟩ + g + f_ext);  r* = r + Δt u*  (fluid particles); f_ext of case c is
+        ``force[c, :]`` (host array, the working precision)."""
         dt = ti.cast(dt_arg, self.real)   # the host passes f64; compute in the working precision
         g = ti.Vector(self.gravity)
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
             if self.kind[i] == FLUID:
                 c = self.case[i]
-                self.dv[i] = dt * (self.case_nu[c] * self.laplacian(self.v, i) + g + self.case_force[c])
+                f = ti.Vector([force[c, k] for k in ti.static(range(self.dim))])
+                self.dv[i] = dt * (self.case_nu[c] * self.laplacian(self.v, i) + g + f)
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
             if self.kind[i] == FLUID:
@@ -408,10 +410,10 @@ class Simulation(MPSOperators):
 
     # ------------------------------------------------------------------ stepping
     def set_forces(self, t):
+        """Each case's body force at time t into ``case_force`` (host; the next explicit step uses it)."""
         for c, s in enumerate(self.scenes):
             if s.body_force is not None:
-                self._force_buf[c] = s.body_force(t)
-        self.case_force.from_numpy(self._force_buf.astype(np.float64 if self.precision == "f64" else np.float32))
+                self.case_force[c] = s.body_force(t)
 
     def assemble_pressure_system(self):
         """Steps 1-4 of a time step: forcing, explicit move, (memory re-sort when due), neighbour
