@@ -1,4 +1,5 @@
-"""The same scene gives the same answer on every backend: a short dam break on cpu and on vulkan.
+"""The same scene gives the same answer on every backend: a short dam break on cpu, on vulkan and (where
+there is an NVIDIA GPU) on cuda.
 
 Both runs use f32 (Vulkan's precision). The two backends differ only in the order of floating-point
 operations (parallel reductions and atomics on Vulkan, serial loops on cpu), so the positions must
@@ -107,3 +108,41 @@ def test_f64_request_on_vulkan_is_checked():
         assert "f64" in str(e) and "f32" in str(e)
     else:
         assert used == ("vulkan", "f64")
+
+
+def _require_cuda():
+    """CUDA where Taichi can start it (an NVIDIA GPU and its driver); skipped elsewhere (CI has none),
+    failed instead when TAICHI_MPS_REQUIRE_CUDA=1 (scripts/device_check.sh sets it on a GPU machine)."""
+    try:
+        backend.init("cuda", "f32")
+    except backend.BackendError as e:
+        if os.environ.get("TAICHI_MPS_REQUIRE_CUDA") == "1":
+            pytest.fail(f"TAICHI_MPS_REQUIRE_CUDA=1 but Taichi cannot start arch=cuda: {e}")
+        pytest.skip("no CUDA device on this machine: the cpu/cuda comparison needs one")
+
+
+@pytest.fixture(scope="module")
+def cuda_runs():
+    _require_cuda()
+    return {"cuda": _run("cuda", "f32"), "cuda64": _run("cuda", "f64"),
+            "cpu": _run("cpu", "f32"), "cpu64": _run("cpu", "f64")}
+
+
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+def test_cpu_and_cuda_agree(cuda_runs, precision):
+    """As cpu against vulkan: the same 100 steps on cuda (parallel loops, atomics, the Jacobi-PCG)
+    and on cpu (serial, MIC(0)-PCG) agree within 64 f32 ulps of the tank size in f32, and within a
+    thousandth of that in f64, where what differs is two pressure solves to the same tolerance. The
+    same comparison with vulkan (lavapipe, the same non-serial code path) in place of cuda measured
+    1.5e-7 m in f32 and 2.2e-10 m in f64, against bounds of 5.3e-6 and 5.3e-9 m."""
+    suffix = "" if precision == "f32" else "64"
+    cpu, gpu = cuda_runs["cpu" + suffix], cuda_runs["cuda" + suffix]
+    tol = 64 * EPS32 * cpu["tank"] * (1.0 if precision == "f32" else 1e-3)
+    assert cpu["lost"] == gpu["lost"] == 0
+    assert cpu["pos"].shape == gpu["pos"].shape
+    dx = float(np.abs(cpu["pos"] - gpu["pos"]).max())
+    print(f"\ncpu/cuda {precision}: max particle difference {dx:.3g} m (bound {tol:.3g} m), "
+          f"front {cpu['front']:.6f} / {gpu['front']:.6f} m, last solve {cpu['iters']} / {gpu['iters']} iterations")
+    assert dx < tol, f"max particle difference {dx:.3g} m > {tol:.3g} m"
+    assert abs(cpu["front"] - gpu["front"]) < tol
+    assert cpu["front"] > 0.16
