@@ -67,17 +67,23 @@ def runs():
     return out
 
 
-def test_cpu_and_vulkan_agree_to_f32_round_off(runs):
-    cpu, vk = runs["cpu"], runs["vulkan"]
-    tol = 64 * EPS32 * cpu["tank"]
-    assert 3e-6 < tol < 1e-5
-    assert cpu["lost"] == vk["lost"] == 0
-    assert cpu["pos"].shape == vk["pos"].shape
-    dx = np.abs(cpu["pos"] - vk["pos"]).max()
+def _assert_agree(cpu, other, tol, label):
+    """Every fluid particle and the front of two runs of ``_run`` within ``tol`` (m), none lost."""
+    assert cpu["lost"] == other["lost"] == 0
+    assert cpu["pos"].shape == other["pos"].shape
+    dx = float(np.abs(cpu["pos"] - other["pos"]).max())
+    print(f"\n{label}: max particle difference {dx:.3g} m (bound {tol:.3g} m), front {cpu['front']:.6f} / "
+          f"{other['front']:.6f} m, last solve {cpu['iters']} / {other['iters']} iterations")
     assert dx < tol, f"max particle difference {dx:.3g} m > {tol:.3g} m"
-    assert abs(cpu["front"] - vk["front"]) < tol
+    assert abs(cpu["front"] - other["front"]) < tol
     # the flow did move: the comparison is not of two resting columns
     assert cpu["front"] > 0.16
+
+
+def test_cpu_and_vulkan_agree_to_f32_round_off(runs):
+    tol = 64 * EPS32 * runs["cpu"]["tank"]
+    assert 3e-6 < tol < 1e-5
+    _assert_agree(runs["cpu"], runs["vulkan"], tol, "cpu/vulkan f32")
 
 
 def test_f32_round_off_scale_on_cpu(runs):
@@ -134,15 +140,9 @@ def test_cpu_and_cuda_agree(cuda_runs, precision):
     and on cpu (serial, MIC(0)-PCG) agree within 64 f32 ulps of the tank size in f32, and within a
     thousandth of that in f64, where what differs is two pressure solves to the same tolerance. The
     same comparison with vulkan (lavapipe, the same non-serial code path) in place of cuda measured
-    1.5e-7 m in f32 and 2.2e-10 m in f64, against bounds of 5.3e-6 and 5.3e-9 m."""
+    1.3-2.4e-7 m in f32 (three runs: lavapipe's atomics vary the order) and 2.2e-10 m in f64, against
+    bounds of 5.3e-6 and 5.3e-9 m."""
     suffix = "" if precision == "f32" else "64"
     cpu, gpu = cuda_runs["cpu" + suffix], cuda_runs["cuda" + suffix]
     tol = 64 * EPS32 * cpu["tank"] * (1.0 if precision == "f32" else 1e-3)
-    assert cpu["lost"] == gpu["lost"] == 0
-    assert cpu["pos"].shape == gpu["pos"].shape
-    dx = float(np.abs(cpu["pos"] - gpu["pos"]).max())
-    print(f"\ncpu/cuda {precision}: max particle difference {dx:.3g} m (bound {tol:.3g} m), "
-          f"front {cpu['front']:.6f} / {gpu['front']:.6f} m, last solve {cpu['iters']} / {gpu['iters']} iterations")
-    assert dx < tol, f"max particle difference {dx:.3g} m > {tol:.3g} m"
-    assert abs(cpu["front"] - gpu["front"]) < tol
-    assert cpu["front"] > 0.16
+    _assert_agree(cpu, gpu, tol, f"cpu/cuda {precision}")
