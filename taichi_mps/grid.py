@@ -230,12 +230,19 @@ class NeighbourGrid:
                 if ok:
                     for s in range(ti.min(count[cc], self.cap)):
                         j = cells[cc, s]
-                        near = (j != i) & ((self.x[j] - p).norm_sqr() < self.cutoff * self.cutoff)
-                        if k < self.K:
-                            self.nbr[i, k] = j
-                            k += ti.select(near, 1, 0)
-                        elif near:
-                            over += 1
+                        k, over = self._consider(i, p, j, self.x[j], k, over)
+        return k, over
+
+    @ti.func
+    def _consider(self, i, p, j, xj, k, over):
+        """Candidate j (at xj) of particle i (at p): written to the next free slot of i's list and
+        kept by the count if it lies within cutoff, without a jump; past the list's capacity, counted."""
+        near = (j != i) & ((xj - p).norm_sqr() < self.cutoff * self.cutoff)
+        if k < self.K:
+            self.nbr[i, k] = j
+            k += ti.select(near, 1, 0)
+        elif near:
+            over += 1
         return k, over
 
     @ti.func
@@ -259,13 +266,7 @@ class NeighbourGrid:
                     cc[last] = ti.min(c[last] + 1, self.shape[last] - 1)
                     b = start[self._linear(cc) + 1]
                     for s in range(a, b):
-                        j = self.sorted_id[s]
-                        near = (j != i) & ((self.sorted_x[s] - p).norm_sqr() < self.cutoff * self.cutoff)
-                        if k < self.K:
-                            self.nbr[i, k] = j
-                            k += ti.select(near, 1, 0)
-                        elif near:
-                            over += 1
+                        k, over = self._consider(i, p, self.sorted_id[s], self.sorted_x[s], k, over)
         return k, over
 
     def neighbour_sets(self):
