@@ -172,20 +172,9 @@ class NeighbourGrid:
                     self.count[cid] = self.count[cid] + 1
             self.cell_id[i] = cid
         ti.loop_config(serialize=True)
-        for _ in range(1):                      # the scan; the counts become the scatter's cursors
-            run = 0
-            for k in range(self.ncell):
-                self.start[k] = run
-                m = self.count[k]
-                self.count[k] = run
-                run += m
-            self.start[self.ncell] = run
-            for k in range(self.ncell):
-                self.dstart[k] = run
-                m = self.dcount[k]
-                self.dcount[k] = run
-                run += m
-            self.dstart[self.ncell] = run
+        for _ in range(1):                      # the scan: fluid and wall particles, then the dummies
+            run = self._scan(self.count, self.start, 0)
+            self._scan(self.dcount, self.dstart, run)
         ti.loop_config(serialize=True)
         for i in range(self.n):
             cid = self.cell_id[i]
@@ -244,6 +233,18 @@ class NeighbourGrid:
         elif near:
             over += 1
         return k, over
+
+    @ti.func
+    def _scan(self, count: ti.template(), start: ti.template(), run):
+        """start[k] = run + the counts of the cells before k (start[ncell]: the total); the counts
+        become the scatter's cursors (equal to start). Returns the total."""
+        for k in range(self.ncell):
+            start[k] = run
+            m = count[k]
+            count[k] = run
+            run += m
+        start[self.ncell] = run
+        return run
 
     @ti.func
     def _gather_sorted(self, i, p, c, start: ti.template(), k, over):
