@@ -3,15 +3,16 @@
 On the serial cpu path the particles are sorted by cell (a counting sort: count, a serial scan of the
 counts, scatter of the particle ids and positions), with the cells numbered row-major so that the 3
 cells of a column along the last axis lie side by side: a particle's candidates are 3^(d-1) runs of
-memory. Elsewhere (parallel loops, GPUs) they are binned by atomic allocation into fixed-capacity
-cells (no prefix scan: Taichi's PrefixSumExecutor raises on cpu and is wrong on lavapipe). Either
-way each particle that needs one then gets a neighbour list of every particle within ``cutoff`` from the 3^d surrounding cells: its fluid and wall
-neighbours first (``npres``: those that carry pressure), then its dummy ones (up to ``nnbr``), so that
-the loops of the pressure, viscosity and gradient models read no particle kind. The domain is open
-upwards: a splash that rises above it stays in the top row of cells (the distance test keeps the lists
-exact) and falls back. Particles that leave it sideways or downwards (through or over a wall) become
-LOST, leave every list and are counted; cell or list overflows are counted too and reported by the
-simulation (they mean the capacities are too small for the compression seen).
+memory. Elsewhere (parallel loops, GPUs) they are binned by atomic allocation into fixed-capacity cells
+(no prefix scan: Taichi's PrefixSumExecutor raises on cpu and is wrong on lavapipe). Either way each
+particle that needs one then gets a neighbour list of every particle within ``cutoff`` from the 3^d
+surrounding cells: its fluid and wall neighbours first (``npres``: those that carry pressure), then its
+dummy ones (up to ``nnbr``), so that the loops of the pressure, viscosity and gradient models read no
+particle kind. The domain is open upwards: a splash that rises above it stays in the top row of cells
+(the distance test keeps the lists exact) and falls back. Particles that leave it sideways or downwards
+(through or over a wall) become LOST, leave every list and are counted; cell overflows (atomic cells
+only) and list overflows are counted too and reported by the simulation (they mean the capacities are
+too small for the compression seen).
 """
 import math
 
