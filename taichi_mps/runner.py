@@ -71,6 +71,7 @@ class Runner:
         self.guards = Guards(sim, warn=self._say_err)
         self.status = "running"
         self.message = ""
+        self.poll = None         # called with the Simulation every probe interval (a sweep worker's hook)
 
     @property
     def max_courant(self):
@@ -174,6 +175,8 @@ class Runner:
                 if k % probe_every == 0 or k == n_steps:
                     self.guards.lost_check(sim.lost())
                     self.record_probes()
+                    if self.poll is not None:
+                        self.poll(sim)
                 if k % frame_every == 0:
                     self._frame(renderer, movie, preview)
                     self._snapshots(k // frame_every)

@@ -198,7 +198,8 @@ class CGSolver(_SolverBase):
                 self.kd = ti.field(real, n)         # K = 2 E − diag (ssor: (2 − ω) diag/ω, not stored)
                 self.us = ti.field(real, n)         # Σ of the row's upper couplings
         self.single_fast_path = True     # n_cases == 1: no per-case row ranges (eisenstat_single)
-        # a batch's cases solved side by side on the cpu's threads (False: one after another on one)
+        # a batch's cases solved side by side on the cpu's threads (False: one after another on one);
+        # may change between solves (a sweep's last running worker takes the idle cores this way)
         self.parallel_cases = nc > 1 and CGSolver.parallel_batches
 
     def solve(self, tol, max_iter):
@@ -213,7 +214,7 @@ class CGSolver(_SolverBase):
         if self.sys.n_cases == 1 and self.single_fast_path:
             self.eisenstat_single(*args)
         else:
-            self.eisenstat_batched(*args)
+            self.eisenstat_batched(*args, self.parallel_cases)
         return out[:, 0].astype(np.int32), np.sqrt(out[:, 1] / np.maximum(out[:, 2], 1e-30))
 
     # ------------------------------------------------------------ ssor and mic with Eisenstat's trick
@@ -412,11 +413,12 @@ class CGSolver(_SolverBase):
             out[0, 0], out[0, 1], out[0, 2] = it, rr, bb
 
     @ti.kernel
-    def eisenstat_batched(self, tol: ti.f64, max_iter: ti.i32, out: ti.types.ndarray()):
+    def eisenstat_batched(self, tol: ti.f64, max_iter: ti.i32, out: ti.types.ndarray(), parallel: ti.template()):
         """The ssor-PCG of every case at once, each case on its own thread (the cases are
         independent: a case's rows are contiguous, rows ascending by particle and particles
         grouped by case), so its P, iteration count and residual are those of the case solved
-        alone, and a batch uses every core of the cpu (``parallel_cases``)."""
+        alone, and a batch uses every core of the cpu (``parallel``: ``parallel_cases``, which may be
+        switched between solves; each value compiles its own kernel)."""
         nc = ti.static(self.sys.n_cases)
         tol2 = ti.cast(tol * tol, self.sys.real)
         ti.loop_config(serialize=True)
@@ -436,7 +438,7 @@ class CGSolver(_SolverBase):
         # thread whatever its block_dim (measured: 17 or 256 heavy iterations used one core, 1,088
         # both), so the loop is spread over SPREAD iterations a case, the first of each doing it
         spread = ti.static(self.SPREAD)
-        ti.loop_config(serialize=ti.static(not self.parallel_cases), block_dim=1)
+        ti.loop_config(serialize=ti.static(not parallel), block_dim=1)
         for t in range(nc * spread):
             if t % spread == 0:
                 c = t // spread

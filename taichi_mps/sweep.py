@@ -111,9 +111,10 @@ def build_scenes(scene_path, ratios, sets, ramp=False):
     return [load_scene(scene_path, ov) for _, ov in specs], [n for n, _ in specs]
 
 
-def run_sweep(scenes, out_dirs, batched=True, arch="cpu", precision=None, quiet=False, say=print):
+def run_sweep(scenes, out_dirs, batched=True, arch="cpu", precision=None, quiet=False, say=print, poll=None):
     """Run the cases in this process; returns (summaries, timing dict). Timing: wall seconds of the
-    whole sweep (set-up, compile and time loop) and of the time loops alone."""
+    whole sweep (set-up, compile and time loop) and of the time loops alone. ``poll``: the Runner's
+    hook, called with the Simulation every probe interval."""
     from .runner import Runner
     from .simulation import Simulation
     t0 = time.perf_counter()
@@ -123,7 +124,9 @@ def run_sweep(scenes, out_dirs, batched=True, arch="cpu", precision=None, quiet=
         if not quiet:
             say(f"sweep: {len(scenes)} cases batched on {sim.arch} ({sim.precision}), {sim.n} particles, "
                 f"{int(round(float(scenes[0].p.end_time) / sim.dt))} steps")
-        summaries = Runner(sim, out_dirs, quiet=quiet).run()
+        runner = Runner(sim, out_dirs, quiet=quiet)
+        runner.poll = poll
+        summaries = runner.run()
         loop = summaries[0]["run_seconds"]
         compile_s = summaries[0]["compile_seconds"]
         backend = (sim.arch, sim.precision)
@@ -147,14 +150,45 @@ def run_sweep(scenes, out_dirs, batched=True, arch="cpu", precision=None, quiet=
     return summaries, timing
 
 
+_FINISHED = None      # in a worker process: the shared count of workers that have finished ...
+_JOBS = 0             # ... out of this many
+_ALL_THREADS_FROM = None   # simulated time at which this worker took the idle cores (None: it did not)
+
+
+def _init_worker(finished, jobs):
+    global _FINISHED, _JOBS, _ALL_THREADS_FROM
+    _FINISHED, _JOBS, _ALL_THREADS_FROM = finished, jobs, None
+
+
+def _take_idle_cores(sim):
+    """A worker's poll: once every other worker has finished (the 8-case one of a 17-case sweep on 2
+    cores ends about 140 s before the 9-case one), solve this batch's cases on every cpu thread; the
+    same arithmetic a case, so the same results (measured, 9 cases at t = 1.5 s: a step 0.80-0.85x
+    as long, the solve 0.63-0.69x)."""
+    global _ALL_THREADS_FROM
+    solver = sim.solver
+    if (sim.n_cases > 1 and getattr(solver, "parallel_cases", True) is False
+            and _FINISHED.value >= _JOBS - 1):
+        solver.parallel_cases = True
+        _ALL_THREADS_FROM = sim.t
+
+
 def _worker(job):
-    """One worker process of ``--workers``: builds its cases and runs them (batched or one by one)."""
+    """One worker process of ``--workers``: builds its cases and runs them (batched or one by one),
+    on one core until it is the last one running (``_take_idle_cores``)."""
     scene_path, specs, out_dirs, batched, arch, precision, quiet = job
     from .scene import load_scene
     from .solver import CGSolver
     CGSolver.parallel_batches = False   # one core a worker: the workers share the machine
     scenes = [load_scene(scene_path, ov) for _, ov in specs]
-    _, timing = run_sweep(scenes, out_dirs, batched=batched, arch=arch, precision=precision, quiet=quiet)
+    try:
+        _, timing = run_sweep(scenes, out_dirs, batched=batched, arch=arch, precision=precision, quiet=quiet,
+                              poll=_take_idle_cores if _FINISHED is not None and arch == "cpu" else None)
+    finally:
+        if _FINISHED is not None:
+            with _FINISHED.get_lock():
+                _FINISHED.value += 1
+    timing["all_threads_from_t"] = _ALL_THREADS_FROM
     return timing
 
 
@@ -175,13 +209,16 @@ def resolve_workers(text, arch, n_cases):
 
 def run_parallel(scene_path, specs, out_dirs, workers, batched=True, arch="cpu", precision=None, quiet=False):
     """Split the cases over ``workers`` processes (case k to worker k mod workers), each running its
-    share batched (or one by one) on one core; returns (summaries read back from summary.json, timing
+    share batched (or one by one) on one core, the last one still running on all of them (its
+    solves); returns (summaries read back from summary.json, timing
     dict). Unless ``quiet``, the first worker shows its progress."""
     import multiprocessing as mp
     t0 = time.perf_counter()
     jobs = [(scene_path, specs[w::workers], out_dirs[w::workers], batched, arch, precision, quiet or w > 0)
             for w in range(workers) if specs[w::workers]]
-    with mp.get_context("spawn").Pool(len(jobs)) as pool:
+    ctx = mp.get_context("spawn")
+    finished = ctx.Value("i", 0)
+    with ctx.Pool(len(jobs), initializer=_init_worker, initargs=(finished, len(jobs))) as pool:
         timings = pool.map(_worker, jobs)
     summaries = []
     for d in out_dirs:
@@ -189,10 +226,12 @@ def run_parallel(scene_path, specs, out_dirs, workers, batched=True, arch="cpu",
             summaries.append(json.load(f))
     wall = time.perf_counter() - t0
     timing = dict(timings[0])
+    timing.pop("all_threads_from_t", None)
     timing.update(cases=len(specs), workers=len(jobs), wall_seconds=round(wall, 3),
                   loop_seconds=round(max(t["loop_seconds"] for t in timings), 3),
                   compile_seconds=round(max(t["compile_seconds"] for t in timings), 3),
-                  worker_wall_seconds=[t["wall_seconds"] for t in timings])
+                  worker_wall_seconds=[t["wall_seconds"] for t in timings],
+                  worker_all_threads_from_t=[t["all_threads_from_t"] for t in timings])
     return summaries, timing
 
 
@@ -348,6 +387,11 @@ def main(argv=None):
         print(f"sweep: {timing['cases']} cases {timing['mode']} on {timing['arch']}"
               f"{' (' + str(timing['workers']) + ' workers)' if timing['workers'] > 1 else ''}: "
               f"{timing['wall_seconds']:.1f} s wall ({timing['loop_seconds']:.1f} s time loop{'s' if not args.batched else ''})")
+        if timing["workers"] > 1:
+            took = [f"worker {k + 1} from t = {t:.2f} s" for k, t in enumerate(timing["worker_all_threads_from_t"])
+                    if t is not None]
+            print(f"  workers: {' / '.join(f'{w:.1f}' for w in timing['worker_wall_seconds'])} s wall; "
+                  f"solves on every thread once the others had finished: {', '.join(took) or 'none'}")
         num = lambda v: float("nan") if v is None else float(v)  # noqa: E731
         print(f"  {'ω/ω₁':>6} {'A*/l':>8} {'(c-t)/2l':>8} {'linear':>8} {'lin.rest':>8}  status")
         for r in rows:

@@ -221,6 +221,22 @@ def test_batched_cases_match_reference_each(scene_path, pre, variant):
     np.testing.assert_allclose(got, exact, rtol=0, atol=1e-6 * np.abs(exact).max())
 
 
+def test_parallel_cases_switched_between_solves(scene_path):
+    """One solver, ``parallel_cases`` switched between solves (as a sweep's last worker does): each
+    value runs its own kernel, with the same iteration counts and bit-identical pressures."""
+    sim = assembled([dam(scene_path), dam(scene_path, L=0.1), dam(scene_path, L=0.12)])
+    s = CGSolver(sim.system, sim.pres, "ssor", OMEGA)
+    out = []
+    for v in (False, True, False):
+        s.parallel_cases = v
+        sim.pres.fill(0)
+        it, res = s.solve(1e-10, 10000)
+        out.append((it.tolist(), res.tolist(), sim.pres.to_numpy()))
+    for o in out[1:]:
+        assert o[0] == out[0][0] and o[1] == out[0][1]
+        np.testing.assert_array_equal(o[2], out[0][2])
+
+
 def test_batched_cases_on_threads_equal_one_thread(scene_path):
     """The batched solve runs each case on its own cpu thread: the same arithmetic as one after
     another on one thread, so the same iteration counts and bit-identical pressures."""
