@@ -16,7 +16,8 @@ results within solver tolerance, for timing). Writes into ``--out-dir``:
 * ``sweep.json`` — mode, backend, wall-clock seconds (set-up + compile + time loop), per case rows.
 
 ``--workers N`` spreads the cases over N processes, each running its share batched on one core (the
-cpu backend's kernel loops are serialized). The default, ``auto``, is one worker a cpu core on the cpu
+cpu backend's kernel loops are serialized); the last one still running solves its cases on every
+core (17 cases on 2 cores: the 9-case worker, for the last ~14 % of its run). The default, ``auto``, is one worker a cpu core on the cpu
 backend (at most one a case) and one process on a GPU, where batching is what fills the device.
 ``--workers 1`` keeps every case in one Simulation; its pressure solves still run side by side on the
 cpu's threads. Measured on a 2-core VM (docs/sloshing.md): 2 workers 3.2x faster than the cases one
