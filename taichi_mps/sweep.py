@@ -17,8 +17,9 @@ results within solver tolerance, for timing). Writes into ``--out-dir``:
 
 ``--workers N`` spreads the cases over N processes, each running its share batched on one core (the
 cpu backend's kernel loops are serialized); the last one still running solves its cases on every
-core (17 cases on 2 cores: the 9-case worker, for the last ~14 % of its run). The default, ``auto``, is one worker a cpu core on the cpu
-backend (at most one a case) and one process on a GPU, where batching is what fills the device.
+core (17 cases on 2 cores: the 9-case worker, for the last ~14 % of its run). The default,
+``auto``, is one worker a cpu core on the cpu backend (at most one a case) and one process on a GPU,
+where batching is what fills the device.
 ``--workers 1`` keeps every case in one Simulation; its pressure solves still run side by side on the
 cpu's threads. Measured on a 2-core VM (docs/sloshing.md): 2 workers 3.2x faster than the cases one
 after another, one batched process 2.1x (17 cases x 0.3 s, wall time; 2.8x and 1.6x in the time loop).
@@ -167,8 +168,8 @@ def _take_idle_cores(sim):
     same arithmetic a case, so the same results (measured, 9 cases at t = 1.5 s: a step 0.80-0.85x
     as long, the solve 0.63-0.69x)."""
     global _ALL_THREADS_FROM
-    solver = sim.solver
-    if (sim.n_cases > 1 and getattr(solver, "parallel_cases", True) is False
+    solver = sim.solver           # the batched Eisenstat solve (mic, ssor) is the one with threads
+    if (sim.n_cases > 1 and getattr(solver, "eisenstat", False) and solver.parallel_cases is False
             and _FINISHED.value >= _JOBS - 1):
         solver.parallel_cases = True
         _ALL_THREADS_FROM = sim.t
@@ -210,9 +211,9 @@ def resolve_workers(text, arch, n_cases):
 
 def run_parallel(scene_path, specs, out_dirs, workers, batched=True, arch="cpu", precision=None, quiet=False):
     """Split the cases over ``workers`` processes (case k to worker k mod workers), each running its
-    share batched (or one by one) on one core, the last one still running on all of them (its
-    solves); returns (summaries read back from summary.json, timing
-    dict). Unless ``quiet``, the first worker shows its progress."""
+    share batched (or one by one) on one core, the last one still running solving on all of them;
+    returns (summaries read back from summary.json, timing dict). Unless ``quiet``, the first worker
+    shows its progress."""
     import multiprocessing as mp
     t0 = time.perf_counter()
     jobs = [(scene_path, specs[w::workers], out_dirs[w::workers], batched, arch, precision, quiet or w > 0)

@@ -265,11 +265,13 @@ def test_slosh_cli_run_writes_probes_and_amplitude(tmp_path):
 
 def test_last_sweep_worker_takes_the_idle_cores():
     """A sweep worker's poll switches its batch's solves to every thread once all the other workers
-    have finished, and not before; a single case (one-case solver path) is left alone."""
+    have finished, and not before; a single case (one-case solver path) and a solver without the
+    threaded batched solve are left alone."""
     import multiprocessing
     from taichi_mps import sweep
 
     class Solver:
+        eisenstat = True
         parallel_cases = False
 
     class Sim:
@@ -289,6 +291,10 @@ def test_last_sweep_worker_takes_the_idle_cores():
         sweep._take_idle_cores(single)
         assert batch.solver.parallel_cases is True and sweep._ALL_THREADS_FROM == 17.25
         assert single.solver.parallel_cases is False
+        jacobi = Sim(9, 4.5)                          # a solver without the threaded batched solve
+        jacobi.solver.eisenstat = False
+        sweep._take_idle_cores(jacobi)
+        assert jacobi.solver.parallel_cases is False
         batch.t = 18.0
         sweep._take_idle_cores(batch)                 # already switched: the time stays
         assert sweep._ALL_THREADS_FROM == 17.25
