@@ -23,7 +23,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from taichi_mps.sweep import DEFAULT_RATIOS, build_scenes, parse_ratios  # noqa: E402
+from taichi_mps.sweep import DEFAULT_RATIOS, build_scenes, default_scene_path, parse_ratios  # noqa: E402
 
 PHASES = ("forces", "explicit", "reorder", "grid", "collision", "assembly", "solve", "correction", "guards")
 
@@ -84,8 +84,7 @@ def measure(argv=None):
     import taichi as ti
     CGSolver.parallel_batches = args.parallel_solves
     sets = dict(s.split("=", 1) for s in args.sets)
-    scenes, _ = build_scenes(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                          "scenes", "slosh.py"), parse_ratios(args.ratios), sets)
+    scenes, _ = build_scenes(default_scene_path(), parse_ratios(args.ratios), sets)
     sim = Simulation(scenes, arch=args.arch, precision=args.precision)
     guards = Guards(sim, warn=lambda line: None)
     nc = sim.n_cases

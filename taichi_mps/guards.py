@@ -29,7 +29,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from .particles import DUMMY, FLUID
+from .particles import FLUID
 from .weight import weight_np
 
 #: guard options every scene accepts (merged into scene.NUMERICS), with their defaults
@@ -143,7 +143,7 @@ class _Scan:
     def __init__(self, sim):
         self.sim = sim
         self.peak = ti.field(sim.real, ())
-        self.speeds = np.zeros(sim.n_cases, np.float64 if sim.precision == "f64" else np.float32)
+        self.speeds = np.zeros(sim.n_cases, sim.np_real)
 
     def scan(self):
         """(peak or -1, per-case max fluid speeds as numpy)."""
@@ -171,22 +171,13 @@ class _Scan:
 
     @ti.func
     def _sweep(self):
+        """``Simulation.scan_particles``, then the peak over the cases (or -1 if not finite)."""
         s = self.sim
-        ti.loop_config(serialize=s.serial)
-        for c in range(s.n_cases):
-            s.max_speed[c] = 0
-        s.bad[None] = 0
+        s.scan_particles()
         self.peak[None] = 0
         ti.loop_config(serialize=s.serial)
-        for i in range(s.n):
-            kd = s.kind[i]
-            if kd != DUMMY:  # lost particles too: the grid drops a NaN position as lost
-                sp = s.v[i].norm()
-                if kd == FLUID:
-                    ti.atomic_max(s.max_speed[s.case[i]], sp)
-                    ti.atomic_max(self.peak[None], sp)
-                if not_finite(sp + s.x[i].norm() + ti.abs(s.pres[i]), s.real):
-                    s.bad[None] = 1
+        for c in range(s.n_cases):
+            ti.atomic_max(self.peak[None], s.max_speed[c])
         out = ti.cast(self.peak[None], ti.f64)
         if s.bad[None] != 0:
             out = -1.0

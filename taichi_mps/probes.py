@@ -23,7 +23,7 @@ class ProbeKernels:
         self.serial = sim.serial
         self.min_nb = int(min_neighbours)
         self.offset = ti.field(sim.real, sim.n_cases)
-        self.offset.from_numpy(sim.case_offset.astype(np.float64 if sim.precision == "f64" else np.float32))
+        self.offset.from_numpy(sim.case_offset.astype(sim.np_real))
         self.out = ti.field(sim.real, sim.n_cases)
 
     @ti.func

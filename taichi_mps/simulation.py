@@ -76,6 +76,7 @@ class Simulation(MPSOperators):
             cur = backend.current()
             self.arch, self.precision = cur["arch"], cur["precision"]
         self.real = ti.f64 if self.precision == "f64" else ti.f32
+        self.np_real = np.float64 if self.precision == "f64" else np.float32   # host arrays for the fields
         self.serial = backend.serial_loops()
         p = self.p
         self.D = float(p.D)
@@ -201,8 +202,8 @@ class Simulation(MPSOperators):
             self.solver = SOLVERS[self.p.solver](self.system, self.pres)
 
     def _upload(self):
-        self.x.from_numpy(self.pos0.astype(np.float64 if self.precision == "f64" else np.float32))
-        self.v.from_numpy(self.vel0.astype(np.float64 if self.precision == "f64" else np.float32))
+        self.x.from_numpy(self.pos0.astype(self.np_real))
+        self.v.from_numpy(self.vel0.astype(self.np_real))
         self.kind.from_numpy(self.kind0)
         self.case.from_numpy(self.case0)
         self.pres.fill(0)
@@ -211,7 +212,7 @@ class Simulation(MPSOperators):
         self._forced = any(s.body_force is not None for s in self.scenes)
         # the body force of each case (set on the host by set_forces), passed to the explicit kernel
         # as an argument: a field's from_numpy cost 0.2-0.35 ms a step, a kernel argument 0.03
-        self.case_force = np.zeros((self.n_cases, self.dim), np.float64 if self.precision == "f64" else np.float32)
+        self.case_force = np.zeros((self.n_cases, self.dim), self.np_real)
 
     # ------------------------------------------------------------------ kernels
     def explicit(self, dt):
@@ -387,6 +388,13 @@ class Simulation(MPSOperators):
     @ti.kernel
     def check(self) -> ti.i32:
         """Per-case max fluid speed; returns 1 if any position, velocity or pressure is not finite."""
+        self.scan_particles()
+        return self.bad[None]
+
+    @ti.func
+    def scan_particles(self):
+        """Per-case max fluid speed into ``max_speed``; ``bad[None]`` = 1 if any non-dummy particle has
+        a non-finite position, velocity or pressure (the Runner's guard scan runs this too)."""
         ti.loop_config(serialize=self.serial)
         for c in range(self.n_cases):
             self.max_speed[c] = 0
@@ -401,7 +409,6 @@ class Simulation(MPSOperators):
                 q = s + self.x[i].norm() + ti.abs(self.pres[i])
                 if self.not_finite(q):
                     self.bad[None] = 1
-        return self.bad[None]
 
     @ti.func
     def not_finite(self, q):
