@@ -3,7 +3,10 @@
     python benchmarks/tradeoff.py [--grid tiny|small|full] [--out-dir out/tradeoff] [--time cpu|wall]
 
 For every grid point (resolution D, time step dt = dt_over_D * D, solver cg/jacobi, solver tolerance,
-precision f32/f64, weight function, PPE relaxation gamma and compressibility alpha) it runs
+precision f32/f64, weight function, PPE relaxation gamma and compressibility alpha; the rest of the
+numerical options at their defaults) it runs, through the sweep (``taichi_mps.studies.sweep.run_grid``:
+one case a task on one Dask worker, so each time loop has the machine to itself; every run kept in
+``points/`` and read back, not run again, by a later call with the same parameters)
 
 * the dam break (nu = 1e-6, to ``--end-time``, default 0.3 s, i.e. T = t sqrt(2g/L) up to 3.5) and records
   the time loop's wall and process-CPU seconds (first, compiling step excluded), particle-steps/s, mean
@@ -19,7 +22,7 @@ precision f32/f64, weight function, PPE relaxation gamma and compressibility alp
   presets: A*/l against linear theory (from rest, so the free mode beats with the forced one: this is a
   cost and consistency check, not a convergence measure).
 
-Writes ``tradeoff.csv`` (one row a point, written as it goes) and ``tradeoff.png`` (error against time,
+Writes ``tradeoff.csv`` (one row a point) and ``tradeoff.png`` (error against time,
 one panel per error measure, the Pareto front of each marked), plus ``tradeoff.md`` (the table, the
 Pareto points). ``--time cpu`` (default) plots the process CPU time of the time loop, which on a shared
 machine is far less disturbed by other jobs than wall time (the kernels run serially in one thread, so
@@ -28,7 +31,6 @@ on an idle machine the two agree); both are in the CSV.
 
 import argparse
 import csv
-import json
 import math
 import os
 import sys
@@ -39,36 +41,18 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
+from taichi_mps.core.scene import NUMERICS  # noqa: E402
 from taichi_mps.output import provenance  # noqa: E402
+from taichi_mps.presets import BENCHMARK_KNOBS  # noqa: E402
 from taichi_mps.studies import reference, validation  # noqa: E402
+from taichi_mps.studies.sweep import run_grid  # noqa: E402
+from taichi_mps.studies.sweep_cases import Case  # noqa: E402
 
-BASE = dict(
-    D=0.008,
-    dt_over_D=0.125,
-    solver="cg",
-    tol=1e-7,
-    precision="f64",
-    weight="standard",
-    gamma=0.2,
-    alpha=0.45e-9,
-    re_laplacian_over_D=2.1,
-    source="density",
-    gradient="stabilized",
-    preconditioner="auto",
-)
+#: the base point: the dam break's D and dt/D, f64, every numerical knob at its default
+BASE = dict(D=0.008, dt_over_D=0.125, precision="f64", **{k: NUMERICS[k] for k in BENCHMARK_KNOBS})
 #: knobs passed to the scene as parameters (the rest: dt_over_D -> dt, precision -> Simulation)
-SCENE_KNOBS = (
-    "solver",
-    "preconditioner",
-    "tol",
-    "weight",
-    "gamma",
-    "alpha",
-    "re_laplacian_over_D",
-    "source",
-    "gradient",
-)
-STRING_KNOBS = ("solver", "precision", "weight", "source", "gradient")
+SCENE_KNOBS = BENCHMARK_KNOBS
+STRING_KNOBS = ("solver", "precision", "weight", "source", "gradient", "preconditioner")
 KNOBS = tuple(BASE)
 
 
@@ -162,67 +146,79 @@ def scene_overrides(p, end_time, nu=1e-6):
     return out
 
 
-def run_dam_break(p, end_time, arch="cpu", probe_interval=0.005):
-    """The dam break with the knobs ``p``; own time loop so that the loop's CPU time is measured."""
-    import taichi_mps as tm
-    from taichi_mps.output.probes import ProbeKernels
-
-    t_setup = time.perf_counter()
-    scene = tm.load_scene(validation.dam_break_path(), scene_overrides(p, end_time))
-    sim = tm.Simulation(scene, arch=arch, precision=p["precision"])
-    probe = scene.probes[0]
-    probe.bind(sim, ProbeKernels(sim))
-    n_steps = int(round(end_time / sim.dt))
-    every = max(1, int(round(probe_interval / sim.dt)))
-    ts, xs, its, unconv = [0.0], [float(probe.measure()[0, 0])], [], 0
-    max_speed = 0.0
-    status = "completed"
-    wall = cpu = 0.0
-    setup_s = time.perf_counter() - t_setup
-    try:
-        for k in range(1, n_steps + 1):
-            if k == 2:
-                t0, c0 = time.perf_counter(), time.process_time()
-            sim.step()
-            its.append(int(sim.last_iterations[0]))
-            unconv += int(sim.last_residual[0] > p["tol"] * 1.0001)
-            if k % every == 0 or k == n_steps:
-                if sim.check():
-                    raise tm.SimulationError(f"non-finite values at step {k} (t = {sim.t:.3g} s)")
-                max_speed = max(max_speed, float(sim.max_speed.to_numpy()[0]))
-                ts.append(sim.t)
-                xs.append(float(probe.measure()[0, 0]))
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    except tm.SimulationError as e:
-        status = f"failed: {e}"
-    t, x = np.array(ts), np.array(xs)
-    ok = np.isfinite(x)
-    L = float(scene.info["L"])
-    T = t[ok] * math.sqrt(2 * float(scene.p.g) / L)
-    Z = x[ok] / L
-    out = dict(
-        status=status,
-        n_particles=int(sim.n),
-        n_fluid=int(sim.counts["fluid"]),
-        steps=len(its),
-        dt=float(sim.dt),
-        setup_s=setup_s,
-        wall_s=wall,
-        cpu_s=cpu,
-        particle_steps_per_s=sim.n * max(len(its) - 1, 0) / wall if wall > 0 else float("nan"),
-        iterations_mean=float(np.mean(its)) if its else float("nan"),
-        iterations_max=int(np.max(its)) if its else 0,
-        unconverged_steps=unconv,
-        max_courant=max_speed * sim.dt / sim.D,
-        T=T,
-        Z=Z,
-        L=L,
-    )
-    del sim
+def run_dam_breaks(pts, end_time, out_dir, arch="cpu", probe_interval=0.005, resume=True, tag=""):
+    """The dam break at every point of ``pts`` through the sweep (taichi_mps.studies.sweep.run_grid),
+    one case a task on one worker, so that each time loop has the machine to itself (its process CPU
+    and wall seconds are the measure), into ``out_dir``/{f32,f64}/point_NN{tag}; ``resume``: points whose
+    folder holds a completed run of the same parameters are read, not run again. Returns one dict a
+    point (status, n_particles, steps, dt, wall_s, cpu_s, particle_steps_per_s, iterations, Courant,
+    T, Z, L)."""
+    out = [None] * len(pts)
+    for precision in sorted({p["precision"] for p in pts}):
+        idx = [i for i, p in enumerate(pts) if p["precision"] == precision]
+        cases = [
+            Case(k, {}, dict(scene_overrides(pts[i], end_time), probe_interval=probe_interval), f"point_{i:02d}{tag}")
+            for k, i in enumerate(idx)
+        ]
+        run = run_grid(
+            validation.dam_break_path(),
+            cases=cases,
+            out_dir=os.path.join(out_dir, precision),
+            workers=1,
+            batched=False,
+            arch=arch,
+            precision=precision,
+            resume=resume,
+        )
+        if run.interrupted:
+            raise KeyboardInterrupt
+        for i, (_, folder, summary) in zip(idx, run.results()):
+            out[i] = dam_break_row(folder, summary)
     return out
 
 
-SLOSH_SCENE = os.path.join(os.path.dirname(HERE), "scenes", "slosh.py")
+def dam_break_row(folder, summary):
+    """A point's figures from its case's summary.json and probes.csv."""
+    if summary is None or summary.get("sweep_error"):
+        why = (summary or {}).get("message") or "did not run"
+        return dict(status=f"error: {why}", T=np.zeros(0), Z=np.zeros(0), **dict.fromkeys(ROW_KEYS[1:], float("nan")))
+    r = validation.read_dam_break(folder, summary)
+    status = summary["status"]
+    if status != "completed" and summary.get("message"):
+        status = f"{status}: {summary['message']}"
+    return dict(
+        status=status,
+        n_particles=int(summary["n_particles"]),
+        steps=int(summary["steps"]),
+        dt=float(summary["parameters"]["dt"]),
+        wall_s=float(summary["run_seconds"]),
+        cpu_s=float(summary["run_cpu_seconds"]),
+        particle_steps_per_s=summary["particle_steps_per_second"] or float("nan"),
+        iterations_mean=float(summary["solver_iterations_mean"]),
+        iterations_max=int(summary["solver_iterations_max"]),
+        unconverged_steps=int(summary["solver_unconverged_steps"]),
+        max_courant=float(summary["max_courant"]),
+        T=r["T"],
+        Z=r["Z"],
+        L=r["L"],
+    )
+
+
+ROW_KEYS = (
+    "status",
+    "n_particles",
+    "steps",
+    "dt",
+    "wall_s",
+    "cpu_s",
+    "particle_steps_per_s",
+    "iterations_mean",
+    "iterations_max",
+    "unconverged_steps",
+    "max_courant",
+)
+
+
 SLOSH_DEFAULT_D = 0.01  # the slosh scene's D and dt/D; the dam break's are 0.008 and 0.125
 SLOSH_DT_OVER_D = 0.1
 
@@ -238,10 +234,8 @@ def slosh_applies(p):
 
 def run_slosh(p, out_dir, end_time=3.0, ratio=0.8, arch="cpu"):
     """The shaken tank at omega/omega_1 = ``ratio`` for ``end_time`` s with the knobs ``p`` (D and dt scaled
-    from the slosh scene's defaults as the dam break's are); A*/l against linear theory."""
-    import taichi_mps as tm
-    from taichi_mps.output.runner import Runner
-
+    from the slosh scene's defaults as the dam break's are), through the sweep as the dam breaks are;
+    A*/l against linear theory."""
     D = SLOSH_DEFAULT_D * p["D"] / BASE["D"]
     ov = {
         "D": D,
@@ -250,19 +244,20 @@ def run_slosh(p, out_dir, end_time=3.0, ratio=0.8, arch="cpu"):
         "omega_ratio": ratio,
     }
     ov.update({k: p[k] for k in SCENE_KNOBS})
-    scene = tm.load_scene(SLOSH_SCENE, ov)
-    sim = tm.Simulation(scene, arch=arch, precision=p["precision"])
-    c0 = time.process_time()
-    s = Runner(sim, out_dir, quiet=True, movie=None).run()[0]
-    cpu = time.process_time() - c0
+    run = run_grid(
+        "slosh", cases=[Case(0, {}, ov, "slosh")], out_dir=out_dir, workers=1, arch=arch, precision=p["precision"]
+    )
+    if run.interrupted:
+        raise KeyboardInterrupt
+    s = run.results()[0][2] or {"status": "error"}
     a, th = s.get("amplitude_over_l"), s.get("amplitude_theory_over_l")
     err = abs(a - th) / th if a is not None and th else float("nan")
     return dict(
         slosh_status=s["status"],
         slosh_D=D,
-        slosh_particles=s["n_particles"],
-        slosh_wall_s=s["run_seconds"],
-        slosh_cpu_s=cpu,
+        slosh_particles=s.get("n_particles", 0),
+        slosh_wall_s=s.get("run_seconds", float("nan")),
+        slosh_cpu_s=s.get("run_cpu_seconds", float("nan")),
         slosh_amp_over_l=a if a is not None else float("nan"),
         slosh_theory_over_l=th if th is not None else float("nan"),
         slosh_err_vs_linear=err,
@@ -270,34 +265,15 @@ def run_slosh(p, out_dir, end_time=3.0, ratio=0.8, arch="cpu"):
 
 
 def reference_run(out_dir, ref_D, end_time, arch, log):
-    """The finest run (tol 1e-9, f64, default numerics), cached as reference_front.json."""
+    """The finest run (tol 1e-9, f64, default numerics), through the sweep into ``out_dir``/reference:
+    run once, read back while its parameters are the same."""
     p = _pt(D=ref_D, tol=1e-9)
-    path = os.path.join(out_dir, "reference_front.json")
-    key = dict(p, end_time=end_time)
-    if os.path.isfile(path):
-        with open(path) as f:
-            data = json.load(f)
-        if data.get("key") == key:
-            log(f"reference run D={ref_D:g}: cached ({path})")
-            return np.array(data["T"]), np.array(data["Z"]), data
-    log(f"reference run D={ref_D:g}, tol 1e-9 (once; cached in {path}) ...")
-    r = run_dam_break(p, end_time, arch)
+    log(f"reference run D={ref_D:g}, tol 1e-9 (once; kept in {os.path.join(out_dir, 'reference')}) ...")
+    (r,) = run_dam_breaks([p], end_time, os.path.join(out_dir, "reference"), arch)
     if not r["status"] == "completed":
         raise RuntimeError(f"reference run {r['status']}")
-    data = dict(
-        key=key,
-        T=r["T"].tolist(),
-        Z=r["Z"].tolist(),
-        cpu_s=r["cpu_s"],
-        wall_s=r["wall_s"],
-        n_particles=r["n_particles"],
-        iterations_mean=r["iterations_mean"],
-    )
-    with open(path + ".part", "w") as f:
-        json.dump(data, f)
-    os.replace(path + ".part", path)
-    log(f"reference run done: {r['n_particles']} particles, {r['cpu_s']:.0f} s CPU")
-    return r["T"], r["Z"], data
+    log(f"reference run: {r['n_particles']} particles, {r['cpu_s']:.0f} s CPU")
+    return r["T"], r["Z"], r
 
 
 def pareto(times, errs, rtol=0.01):
@@ -395,8 +371,11 @@ def plot(rows, path, time_key, machine, presets=None):
                         textcoords="offset points",
                         weight="bold",
                     )
-        ax.set_xscale("log")
-        ax.set_yscale("log")
+        if np.any(np.isfinite(e) & (e > 0)):
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        else:  # a measure not taken (--no-tank)
+            ax.text(0.5, 0.5, "not measured", transform=ax.transAxes, ha="center", color="0.5")
         ax.set_xlabel(("process CPU" if time_key == "cpu_s" else "wall") + " time of the time loop [s]")
         ax.set_ylabel(title)
         ax.grid(alpha=0.3, which="both")
@@ -560,32 +539,19 @@ def main(argv=None):
     with open(csv_path, "w", newline="", buffering=1) as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS + ["end_time"])
         w.writeheader()
-        for i, p in enumerate(pts):
-            r = run_dam_break(p, args.end_time, args.arch)
-            for _ in range(args.repeat - 1):  # timing only: the runs are deterministic
-                again = run_dam_break(p, args.end_time, args.arch)
-                if again["status"] == "completed" and again["cpu_s"] < r["cpu_s"]:
-                    r.update({k: again[k] for k in ("cpu_s", "wall_s", "particle_steps_per_s")})
+        runs = run_dam_breaks(pts, args.end_time, os.path.join(args.out_dir, "points"), args.arch)
+        for k in range(1, args.repeat):  # timing only: the runs are deterministic
+            again = run_dam_breaks(pts, args.end_time, os.path.join(args.out_dir, "points"), args.arch, tag=f"_{k}")
+            for r, a in zip(runs, again):
+                if a["status"] == "completed" and a["cpu_s"] < r["cpu_s"]:
+                    r.update({key: a[key] for key in ("cpu_s", "wall_s", "particle_steps_per_s")})
+        for i, (p, r) in enumerate(zip(pts, runs)):
             row = dict(
                 p,
                 dt=r["dt"],
                 label=label(p),
                 end_time=args.end_time,
-                **{
-                    k: r[k]
-                    for k in (
-                        "status",
-                        "n_particles",
-                        "steps",
-                        "wall_s",
-                        "cpu_s",
-                        "particle_steps_per_s",
-                        "iterations_mean",
-                        "iterations_max",
-                        "unconverged_steps",
-                        "max_courant",
-                    )
-                },
+                **{k: r[k] for k in ROW_KEYS if k != "dt"},
             )
             if r["status"] == "completed" and len(r["T"]) > 1:
                 row["rms_vs_martin_moyce"] = reference.front_rms(r["T"], r["Z"], "martin_moyce")
@@ -605,7 +571,7 @@ def main(argv=None):
                     precision=p["precision"],
                 )
                 row.update(tank_layer_rms=tk["layer_rms"], tank_noise_rms=tk["noise_rms"], tank_status=tk["status"])
-            if args.slosh and os.path.isfile(SLOSH_SCENE) and slosh_applies(p):
+            if args.slosh and slosh_applies(p):
                 row.update(
                     run_slosh(p, os.path.join(args.out_dir, "slosh", f"{i:02d}"), args.slosh_end, arch=args.arch)
                 )

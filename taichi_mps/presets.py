@@ -43,24 +43,30 @@ PRESETS = {
 }
 # What they cost and gain, and the trade-off grid they were picked from: docs/validation.md ("Presets").
 
+#: the numerical options the trade-off benchmark varies (benchmarks/tradeoff.py), at their defaults in its base point
+BENCHMARK_KNOBS = (
+    "solver",
+    "tol",
+    "weight",
+    "gamma",
+    "alpha",
+    "re_laplacian_over_D",
+    "source",
+    "gradient",
+    "preconditioner",
+)
 #: the dam-break scene's defaults, on which the benchmark's points are expressed
 _DAM_BREAK = dict(D=0.008, dt_over_D=0.125)
 
 
 def _benchmark_point(p):
+    from .core.scene import NUMERICS
+
     from_base = dict(
         D=round(_DAM_BREAK["D"] * p["D_scale"], 6),
         dt_over_D=_DAM_BREAK["dt_over_D"] * p["dt_scale"],
-        solver="cg",
-        tol=1e-7,
         precision=p["precision"] or "f64",
-        weight="standard",
-        gamma=0.2,
-        alpha=0.45e-9,
-        re_laplacian_over_D=2.1,
-        source="density",
-        gradient="stabilized",
-        preconditioner="auto",
+        **{k: NUMERICS[k] for k in BENCHMARK_KNOBS},
     )
     from_base.update(p["numerics"])
     return from_base

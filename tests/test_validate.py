@@ -80,8 +80,16 @@ def test_validate_runs_all_items_tiny(tmp_path):
     assert ko and abs(ko[0] - 0.2904) < 1e-3
     md = open(os.path.join(out, "validation.md")).read()
     assert "Observed order" in md and "Hydrostatics" in md
-    # each front run left its own probes.csv / summary.json
-    assert os.path.isfile(os.path.join(out, "runs", "front_nu1e-06", "summary.json"))
+    # the ν cases ran through the sweep: each its folder, batched over the embedded cluster's workers
+    from taichi_mps.studies.sweep_cases import format_value
+    from taichi_mps.studies.sweep_dask import cpu_cores
+
+    batched = []
+    for nu in validation.NU_VALUES:
+        with open(os.path.join(out, "runs", "front", f"nu={format_value(nu)}", "summary.json")) as f:
+            batched.append(json.load(f)["n_cases_batched"])
+    n = len(validation.NU_VALUES)
+    assert max(batched) == -(-n // min(cpu_cores(), n))
 
 
 def test_validate_rejects_unknown_item(tmp_path, capsys):
@@ -160,25 +168,9 @@ def test_pareto_front():
 def test_tradeoff_harness_tiny(tmp_path):
     tr = _tradeoff()
     out = str(tmp_path / "b")
-    assert (
-        tr.main(
-            [
-                "--grid",
-                "tiny",
-                "--out-dir",
-                out,
-                "--end-time",
-                "0.08",
-                "--tank-end",
-                "0.1",
-                "--tank-avg",
-                "0.05",
-                "--limit",
-                "2",
-            ]
-        )
-        == 0
-    )
+    args = ["--grid", "tiny", "--out-dir", out, "--end-time", "0.08", "--tank-end", "0.1", "--tank-avg", "0.05"]
+    args += ["--limit", "2"]
+    assert tr.main(args) == 0
     rows = _rows(os.path.join(out, "tradeoff.csv"))
     assert len(rows) == 2 and {r["solver"] for r in rows} == {"cg", "jacobi"}
     for r in rows:
@@ -195,7 +187,14 @@ def test_tradeoff_harness_tiny(tmp_path):
             assert np.isfinite(float(r[k])), k
     assert os.path.getsize(os.path.join(out, "tradeoff.png")) > 0
     assert "Pareto" in open(os.path.join(out, "tradeoff.md")).read()
-    assert os.path.isfile(os.path.join(out, "reference_front.json"))
+    # the reference and the points ran through the sweep, one case a task, each in its folder; a second
+    # run reads them back instead of running them again
+    done = [os.path.join(out, "reference", "f64", "point_00", "summary.json")]
+    done += [os.path.join(out, "points", "f64", f"point_{i:02d}", "summary.json") for i in (0, 1)]
+    mtimes = [os.path.getmtime(p) for p in done]
+    assert all(json.load(open(p))["n_cases_batched"] == 1 for p in done)
+    assert tr.main(args + ["--no-tank"]) == 0
+    assert [os.path.getmtime(p) for p in done] == mtimes
 
 
 # ------------------------------------------------------------------ presets

@@ -228,6 +228,7 @@ class Runner:
                 if k == k0 + 1:
                     compile_s += time.perf_counter() - t0
                     t_loop = time.perf_counter()
+                    self._cpu_loop = time.process_time()  # the process's CPU time: less disturbed by other jobs
                     if bar:
                         bar.restart(k)
                 self.iterations.append(sim.last_iterations)
@@ -266,6 +267,7 @@ class Runner:
             error = e
         finally:
             t_end = time.perf_counter()
+            cpu_s = (time.process_time() - self._cpu_loop) if t_loop else 0.0
             restore()
             if bar:
                 bar.close()
@@ -281,7 +283,7 @@ class Runner:
         loop_s = (t_end - t_loop) if t_loop else 0.0
         if preview is not None:
             loop_s = max(loop_s - preview.paused_seconds, 0.0)
-        self.summaries = self._summaries(compile_s, loop_s, n_steps)
+        self.summaries = self._summaries(compile_s, loop_s, n_steps, cpu_s)
         for c, d in enumerate(self.out_dirs):
             self._finalize(sim.scenes[c], self.summaries[c], os.path.join(d, "probes.csv"), self.probes[c])
             write_json_atomic(os.path.join(d, "summary.json"), self.summaries[c])
@@ -309,6 +311,8 @@ class Runner:
             timings=dict(
                 compile_seconds=e["compile_seconds"] + compile_s,
                 run_seconds=e["run_seconds"] + loop_s,
+                run_cpu_seconds=e.get("run_cpu_seconds", 0.0)
+                + ((time.process_time() - self._cpu_loop) if t_loop else 0.0),
                 steps_timed=e["steps_timed"] + max(len(self.iterations) - e.get("steps_before", 0) - 1, 0),
                 frame_seconds=e["frame_seconds"] + self.frame_seconds,
                 restarts=e["restarts"],
@@ -477,7 +481,7 @@ class Runner:
             os.makedirs(os.path.join(d, "npz"), exist_ok=True)
             write_npz(os.path.join(d, "npz", f"{sim.scenes[0].name}_{index:05d}.npz"), sim.t, **fields)
 
-    def _summaries(self, compile_s, loop_s, n_steps):
+    def _summaries(self, compile_s, loop_s, n_steps, cpu_s=0.0):
         sim = self.sim
         its = np.array(self.iterations) if self.iterations else np.zeros((0, sim.n_cases), int)
         res = np.array(self.residuals) if self.residuals else np.zeros((0, sim.n_cases))
@@ -485,6 +489,7 @@ class Runner:
         steps_timed = e["steps_timed"] + max(len(self.iterations) - e.get("steps_before", 0) - 1, 0)
         compile_s += e["compile_seconds"]
         loop_s += e["run_seconds"]
+        cpu_s += e.get("run_cpu_seconds", 0.0)
         frame_s = self.frame_seconds + e.get("frame_seconds", 0.0)
         lost = sim.lost()
         out = []
@@ -509,6 +514,7 @@ class Runner:
                 "compile_seconds": round(compile_s, 4),
                 "run_seconds": round(loop_s, 4),
                 "run_seconds_note": "time loop after the first step (the first step compiles kernels)",
+                "run_cpu_seconds": round(cpu_s, 4),
                 "particle_steps_per_second": (sim.n * steps_timed / loop_s) if loop_s > 0 else None,
                 "solver": sim.p.solver,
                 "solver_tol": sim.p.tol,

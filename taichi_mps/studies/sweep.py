@@ -251,13 +251,136 @@ def _merge_timings(timings, wall, cases, workers, tasks, mode):
     return t0
 
 
+class SweepRun:
+    """The cases of a sweep run on Dask, as the command and the studies built on it (validation,
+    benchmarks/tradeoff.py) run them: ``SweepRun(scene, cases, out_dir)`` with ``cases`` built
+    (:func:`taichi_mps.studies.sweep_cases.build_cases`); :meth:`resume` takes the completed ones on
+    disk, :meth:`run` the rest. ``summaries``: folder -> summary.json (as a dict; an error entry for a
+    task that failed), ``timings``: one per finished task, ``info``: scheduler, dashboard, slots, tasks."""
+
+    def __init__(self, scene, cases, out_dir, arch="cpu", precision=None, batched=True):
+        self.scene, self.cases, self.out_dir = scene, list(cases), os.path.abspath(out_dir)
+        self.arch, self.precision, self.batched = arch, precision, batched
+        self.summaries, self.timings = {}, []
+        self.info = dict(scheduler="embedded", dashboard=None, slots=0, tasks=0)
+        self.resumed = 0
+        self.interrupted = False
+        self.backend_error = None
+
+    @property
+    def mode(self):
+        return "batched" if self.batched else "sequential"
+
+    def case_dir(self, case):
+        return os.path.join(self.out_dir, case.folder)
+
+    def resume(self):
+        """Take every case whose folder holds a completed run of the same parameters."""
+        from .sweep_cases import completed
+
+        for c in self.cases:
+            s = completed(c, self.out_dir)
+            if s is not None:
+                self.summaries[c.folder] = s
+        self.resumed = len(self.summaries)
+        return self.resumed
+
+    def to_run(self):
+        return [c for c in self.cases if c.folder not in self.summaries]
+
+    def run(self, scheduler=None, workers=1, on_done=None, progress=None, say=None, retries=2):
+        """Run the cases not yet done: on an embedded LocalCluster of ``workers`` processes, or the
+        cluster at ``scheduler``; ``on_done()`` after every finished task, ``progress`` as
+        :meth:`Engine.run` takes it. Ctrl-C ends it with ``interrupted`` set (completed cases stay).
+        Raises EngineError when no cluster can be had."""
+        from .sweep_cases import completed, make_batches
+        from .sweep_dask import Engine, scene_spec
+
+        to_run = self.to_run()
+        if not to_run:
+            return self
+        os.makedirs(self.out_dir, exist_ok=True)
+        engine = Engine(scheduler=scheduler, workers=workers, arch=self.arch)
+        self.info["scheduler"] = scheduler or "embedded"
+        try:
+            batches = make_batches(to_run, engine.slots, self.batched)
+            spec = scene_spec(self.scene)
+            jobs = [(_job(spec, b, self.out_dir, self.arch, self.precision), len(b)) for b in batches]
+            self.info.update(slots=engine.slots, tasks=len(jobs), dashboard=engine.dashboard)
+            if say is not None:
+                where = "an embedded LocalCluster" if engine.embedded else f"the cluster at {engine.address}"
+                swept = ", ".join(dict.fromkeys(k for c in to_run for k in c.values)) or "no swept parameter"
+                tasks = f"{len(jobs)} task{'s' if len(jobs) != 1 else ''}"
+                say(
+                    f"sweep: {len(to_run)} cases of {_scene_name(self.scene)} ({swept}) in {tasks} ({self.mode}) "
+                    f"on {where}, {engine.slots} worker{'s' if engine.slots != 1 else ''}"
+                    + (f"; dashboard {engine.dashboard}" if engine.dashboard else "")
+                )
+
+            def finished(i, result, error):
+                batch = batches[i]
+                if result is not None:
+                    self.timings.append(result["timing"])
+                    for c in batch:
+                        files = result["files"].get(c.folder, {})
+                        _materialize(self.case_dir(c), files)
+                        if "summary.json" in files:
+                            self.summaries[c.folder] = json.loads(files["summary.json"])
+                else:
+                    if error and error.startswith("BackendError"):
+                        self.backend_error = error.split(": ", 1)[-1]
+                    for c in batch:
+                        self.summaries[c.folder] = {"status": "error", "message": error, "sweep_error": True}
+                if on_done is not None:
+                    on_done()
+
+            engine.run(jobs, finished, progress=progress, retries=retries)
+        except KeyboardInterrupt:
+            self.interrupted = True
+        finally:
+            engine.close()
+        for c in to_run:  # a case that ended on its worker as the sweep was stopped
+            if c.folder not in self.summaries or self.summaries[c.folder].get("sweep_error"):
+                s = completed(c, self.out_dir)
+                if s is not None:
+                    self.summaries[c.folder] = s
+        return self
+
+    def timing(self, wall):
+        """The sweep's timing dict (wall: seconds since it started)."""
+        t = _merge_timings(self.timings, wall, len(self.cases), self.info["slots"], self.info["tasks"], self.mode)
+        t.setdefault("arch", self.arch)
+        return t
+
+    def results(self):
+        """[(case, its folder, its summary or None)] in grid order."""
+        return [(c, self.case_dir(c), self.summaries.get(c.folder)) for c in self.cases]
+
+
+def run_grid(scene, grid=None, sets=None, cases=None, out_dir=None, workers="auto", **kw):
+    """A sweep from Python (the studies built on it): the cartesian product of ``grid`` ({name:
+    [values]}) over ``sets`` ({name: value}), or the given ``cases``, of ``scene`` (a bundled name or
+    a file) into ``out_dir``, on an embedded cluster of ``workers`` processes (auto: one a core, at
+    most one a case); ``kw``: arch, precision, batched (SweepRun), scheduler, resume. Returns the
+    SweepRun. Raises SceneError on a bad case, EngineError when no cluster can be had."""
+    from .sweep_cases import build_cases, make_cases
+
+    scheduler, resume = kw.pop("scheduler", None), kw.pop("resume", False)
+    if cases is None:
+        cases = make_cases(dict(grid or {}), dict(sets or {}))
+    build_cases(scene, cases)
+    run = SweepRun(scene, cases, out_dir, **kw)
+    if resume:
+        run.resume()
+    n = resolve_workers(workers, run.arch, len(run.to_run()) or 1) if scheduler is None else None
+    return run.run(scheduler=scheduler, workers=n)
+
+
 def run_parallel(scene_path, specs, out_dirs, workers, batched=True, arch="cpu", precision=None, quiet=False):
-    """The cases ``specs`` ([(name, overrides)]) on an embedded Dask cluster of ``workers`` processes,
-    batched as the sweep batches them (``batched=False``: one case a task), the task left last on every
-    cpu thread; returns (summaries read back from summary.json, timing dict). For benchmarks (the
-    command is :func:`main`)."""
-    from .sweep_cases import Case, build_cases, make_batches
-    from .sweep_dask import Engine, scene_spec
+    """The cases ``specs`` ([(name, overrides)]) in the folders ``out_dirs`` on an embedded Dask cluster
+    of ``workers`` processes (:class:`SweepRun`); returns (summaries in order, timing dict). For
+    benchmarks (the command is :func:`main`)."""
+    from .sweep_cases import Case, build_cases
 
     t0 = time.perf_counter()
     root = (
@@ -270,20 +393,8 @@ def run_parallel(scene_path, specs, out_dirs, workers, batched=True, arch="cpu",
         for i, ((_, ov), d) in enumerate(zip(specs, out_dirs))
     ]
     build_cases(scene_path, cases)
-    timings = []
-    with Engine(workers=workers, arch=arch) as engine:
-        batches = make_batches(cases, engine.slots, batched)
-        jobs = [(_job(scene_spec(scene_path), b, root, arch, precision), len(b)) for b in batches]
-        engine.run(jobs, lambda i, result, error: timings.append(result["timing"]) if result else None)
-        slots = engine.slots
-    summaries = []
-    for d in out_dirs:
-        with open(os.path.join(d, "summary.json")) as f:
-            summaries.append(json.load(f))
-    timing = _merge_timings(
-        timings, time.perf_counter() - t0, len(specs), slots, len(jobs), "batched" if batched else "sequential"
-    )
-    return summaries, timing
+    run = SweepRun(scene_path, cases, root, arch=arch, precision=precision, batched=batched).run(workers=workers)
+    return [run.summaries[c.folder] for c in cases], run.timing(time.perf_counter() - t0)
 
 
 def _job(spec, batch, out_dir, arch, precision):
@@ -497,7 +608,7 @@ def main(argv=None):
     from ..core.scene import SceneError, load_scene_module
     from ..output.runner import write_json_atomic
     from . import sweep_results
-    from .sweep_cases import build_cases, completed, make_batches
+    from .sweep_cases import build_cases
 
     t_start = time.perf_counter()
     if args.scene and args.scene_arg:
@@ -532,38 +643,29 @@ def main(argv=None):
     except OSError as e:
         return _error(f"output folder '{args.out_dir}' cannot be written ({e.strerror})")
 
-    summaries = {}
+    run = SweepRun(scene, cases, out_dir, arch=args.arch, precision=args.precision, batched=args.batched)
     if args.resume:
-        for c in cases:
-            s = completed(c, out_dir)
-            if s is not None:
-                summaries[c.folder] = s
-    resumed = len(summaries)
-    to_run = [c for c in cases if c.folder not in summaries]
-    mode = "batched" if args.batched else "sequential"
-    timings = []
-    info = dict(scheduler=args.scheduler or "embedded", dashboard=None)
+        run.resume()
+    to_run = run.to_run()
     swept = list(grid)
     say = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, **k, flush=True))
 
     def write_results():
-        rows = sweep_results.rows(cases, summaries, out_dir)
+        rows = sweep_results.rows(cases, run.summaries, out_dir)
         sweep_results.write_csv(os.path.join(out_dir, "sweep.csv"), rows)
-        timing = _merge_timings(
-            timings, time.perf_counter() - t_start, len(cases), info.get("slots", 0), info.get("tasks", 0), mode
-        )
-        timing.setdefault("arch", args.arch)
+        timing = run.timing(time.perf_counter() - t_start)
+        end_time = float(cases[0].params["end_time"])
         timing.update(
             cases_run=len(to_run),
-            cases_resumed=resumed,
-            cases_done=sum(1 for c in cases if c.folder in summaries),
+            cases_resumed=run.resumed,
+            cases_done=sum(1 for c in cases if c.folder in run.summaries),
             scene=scene_name,
             grid=grid,
             sets=sets,
-            scheduler=info["scheduler"],
-            dashboard=info["dashboard"],
-            end_time=float(cases[0].params["end_time"]),
-            steps=int(round(float(cases[0].params["end_time"]) / float(cases[0].params["dt"]))),
+            scheduler=run.info["scheduler"] if to_run else (args.scheduler or "embedded"),
+            dashboard=run.info["dashboard"],
+            end_time=end_time,
+            steps=int(round(end_time / float(cases[0].params["dt"]))),
         )
         write_json_atomic(
             os.path.join(out_dir, "sweep.json"),
@@ -572,58 +674,24 @@ def main(argv=None):
         return rows, timing
 
     write_results()
-    if resumed:
-        say(f"sweep: --resume: {resumed} of {len(cases)} cases already completed in {args.out_dir}")
-    interrupted = False
-    backend_error = None
+    if run.resumed:
+        say(f"sweep: --resume: {run.resumed} of {len(cases)} cases already completed in {args.out_dir}")
     if to_run:
-        from .sweep_dask import Engine, EngineError, say_progress, scene_spec
+        from .sweep_dask import EngineError, say_progress
 
         try:
-            engine = Engine(scheduler=args.scheduler, workers=workers, arch=args.arch)
+            run.run(
+                scheduler=args.scheduler,
+                workers=workers,
+                on_done=write_results,
+                progress=None if args.quiet else say_progress(len(to_run)),
+                say=say,
+            )
         except EngineError as e:
             return _error(e)
-        try:
-            batches = make_batches(to_run, engine.slots, args.batched)
-            spec = scene_spec(scene)
-            jobs = [(_job(spec, b, out_dir, args.arch, args.precision), len(b)) for b in batches]
-            info.update(slots=engine.slots, tasks=len(jobs), dashboard=engine.dashboard)
-            where = "an embedded LocalCluster" if engine.embedded else f"the cluster at {engine.address}"
-            say(
-                f"sweep: {len(to_run)} cases of {scene_name} ({', '.join(swept) or 'no swept parameter'}) in "
-                f"{len(jobs)} task{'s' if len(jobs) != 1 else ''} ({mode}) on {where}, {engine.slots} worker"
-                f"{'s' if engine.slots != 1 else ''}" + (f"; dashboard {engine.dashboard}" if engine.dashboard else "")
-            )
-
-            def on_done(i, result, error):
-                nonlocal backend_error
-                batch = batches[i]
-                if result is not None:
-                    timings.append(result["timing"])
-                    for c in batch:
-                        files = result["files"].get(c.folder, {})
-                        _materialize(os.path.join(out_dir, c.folder), files)
-                        if "summary.json" in files:
-                            summaries[c.folder] = json.loads(files["summary.json"])
-                else:
-                    if error and error.startswith("BackendError"):
-                        backend_error = error.split(": ", 1)[-1]
-                    for c in batch:
-                        summaries[c.folder] = {"status": "error", "message": error, "sweep_error": True}
-                write_results()
-
-            engine.run(jobs, on_done, progress=None if args.quiet else say_progress(len(to_run)))
-        except KeyboardInterrupt:
-            interrupted = True
-        finally:
-            engine.close()
-    for c in to_run:  # a case that ended on its worker as the sweep was stopped
-        if c.folder not in summaries or summaries[c.folder].get("sweep_error"):
-            s = completed(c, out_dir)
-            if s is not None:
-                summaries[c.folder] = s
-    if backend_error and all(summaries.get(c.folder, {}).get("sweep_error") for c in to_run):
-        return _error(backend_error)
+    summaries, interrupted = run.summaries, run.interrupted
+    if run.backend_error and all(summaries.get(c.folder, {}).get("sweep_error") for c in to_run):
+        return _error(run.backend_error)
     rows, timing = write_results()
     if args.plot and len(swept) == 1:
         try:
@@ -639,7 +707,7 @@ def main(argv=None):
         )
         return EXIT_INTERRUPTED
     if not args.quiet:
-        _report(rows, timing, swept, args, resumed)
+        _report(rows, timing, swept, args, run.resumed)
     bad = [r for r in rows if r.get("status") != "completed"]
     return EXIT_FAILED if bad or len(rows) < len([c for c in cases if c.tag != "ramp"]) else 0
 

@@ -56,10 +56,12 @@ from .runs import (
     SNAPSHOT_TIMES,
     dam_break_path,
     dam_break_snapshots,
+    read_dam_break,
     run_dam_break,
     run_still_tank,
     scaled_dt,
     still_tank_scene,
+    sweep_dam_break,
 )
 
 __all__ = [
@@ -85,7 +87,9 @@ __all__ = [
     "SNAPSHOT_TIMES",
     "dam_break_path",
     "dam_break_snapshots",
+    "read_dam_break",
     "run_dam_break",
+    "sweep_dam_break",
     "run_still_tank",
     "scaled_dt",
     "still_tank_scene",

@@ -11,6 +11,7 @@ import os
 import numpy as np
 
 from .. import reference, theory
+from ..sweep_cases import Case, format_value
 from .metrics import (
     OFF_RESONANCE,
     REFERENCES,
@@ -24,7 +25,16 @@ from .metrics import (
 )
 from .plots import plot_convergence, plot_fronts, plot_hydrostatic, plot_sloshing, plot_snapshots
 from .report import _fmt
-from .runs import DT_OVER_D, NU_VALUES, SNAPSHOT_TIMES, dam_break_snapshots, run_dam_break, run_still_tank, scaled_dt
+from .runs import (
+    DT_OVER_D,
+    NU_VALUES,
+    SNAPSHOT_TIMES,
+    dam_break_snapshots,
+    run_dam_break,
+    run_still_tank,
+    scaled_dt,
+    sweep_dam_break,
+)
 
 
 def item_front(rep, cfg, arch, precision, log):
@@ -38,10 +48,13 @@ def item_front(rep, cfg, arch, precision, log):
         "| ν [m²/s] | RMS vs Martin & Moyce | max | RMS vs K&O MPS | RMS vs K&O experiment | run [s] |",
         "|---|---|---|---|---|---|",
     ]
-    for nu in NU_VALUES:
-        D = cfg["front_D"]
-        ov = {"D": D, "dt": scaled_dt(D), "nu": nu, "end_time": cfg["front_end"], "probe_interval": 0.005}
-        r = run_dam_break(ov, os.path.join(rep.out_dir, "runs", f"front_nu{nu:g}"), arch, precision)
+    D = cfg["front_D"]
+    sets = {"D": D, "dt": scaled_dt(D), "end_time": cfg["front_end"], "probe_interval": 0.005}
+    # the ν cases share D and Δt: the sweep batches them in one Simulation per worker
+    fronts = sweep_dam_break(
+        os.path.join(rep.out_dir, "runs", "front"), {"nu": list(NU_VALUES)}, sets, arch=arch, precision=precision
+    )
+    for nu, r in zip(NU_VALUES, fronts):
         e = front_errors(r["T"], r["Z"])
         case = f"nu={nu:g}"
         for name, _ in REFERENCES:
@@ -156,14 +169,17 @@ def item_snapshots(rep, cfg, arch, precision, log):
 
 def item_convergence(rep, cfg, arch, precision, log):
     D0 = cfg["conv_D"]
-    fronts = []
-    for f in (1, 2, 4):
+    cases = []
+    for f in (1, 2, 4):  # D, D/2, D/4 at a fixed Courant number: pairs (D, Δt), not a product
         D = D0 / f
         ov = {"D": D, "dt": scaled_dt(D), "nu": 1e-6, "end_time": cfg["conv_end"], "probe_interval": 0.005}
-        r = run_dam_break(ov, os.path.join(rep.out_dir, "runs", f"conv_front_D{D:g}"), arch, precision)
+        cases.append(Case(len(cases), {"D": D}, ov, f"D={format_value(D)}"))
+    fronts = sweep_dam_break(
+        os.path.join(rep.out_dir, "runs", "convergence"), cases=cases, arch=arch, precision=precision
+    )
+    for r in fronts:
         r["rms_mm"] = front_errors(r["T"], r["Z"])["martin_moyce"]["rms"]
-        fronts.append(r)
-        log(f"convergence front D={D:g}: {r['summary']['n_particles']} particles, {r['wall_s']:.1f} s")
+        log(f"convergence front D={r['D']:g}: {r['summary']['n_particles']} particles, {r['wall_s']:.1f} s")
     fin = fronts[-1]
     for r in fronts:
         r["err_vs_finest"] = front_difference(r["T"], r["Z"], fin["T"], fin["Z"]) if r is not fin else 0.0

@@ -91,11 +91,9 @@ def _out_dir(out_dir):
 
 
 def run_dam_break(overrides, out_dir, arch="cpu", precision=None, quiet=True, scene_file="dam_break.py"):
-    """One dam-break run through the Runner (probes.csv, summary.json in ``out_dir``);
-    ``scene_file="dam_break_3d.py"`` for the 3D column.
-
-    Returns a dict: T, Z (Martin & Moyce variables, Z from the probe's front_x over the column width
-    L as built), t, x, L, summary (the Runner's), wall_s (set-up + compile + loop)."""
+    """One dam-break run through the Runner, in this process (probes.csv, summary.json in ``out_dir``);
+    ``scene_file="dam_break_3d.py"`` for the 3D column. Returns :func:`read_dam_break`'s dict, its
+    wall_s the set-up, compile and loop here."""
     import taichi_mps as tm
 
     from ...output.runner import Runner
@@ -104,15 +102,44 @@ def run_dam_break(overrides, out_dir, arch="cpu", precision=None, quiet=True, sc
     scene = tm.load_scene(dam_break_path(scene_file), overrides)
     sim = tm.Simulation(scene, arch=arch, precision=precision)
     summary = Runner(sim, out_dir, quiet=quiet, movie=None).run()[0]
-    wall = time.perf_counter() - t0
+    del sim
+    return dict(read_dam_break(out_dir, summary), wall_s=time.perf_counter() - t0)
+
+
+def sweep_dam_break(out_dir, grid=None, sets=None, cases=None, arch="cpu", precision=None, scene_file="dam_break.py"):
+    """Dam-break cases through the sweep (:func:`taichi_mps.studies.sweep.run_grid`: batched where they
+    can share a Simulation, on an embedded Dask cluster of one worker a core), each in its folder under
+    ``out_dir``. Returns one :func:`read_dam_break` dict a case in grid order, its wall_s the case's
+    compile and loop (a batch's, shared by its cases)."""
+    from ..sweep import run_grid
+
+    run = run_grid(
+        dam_break_path(scene_file), grid=grid, sets=sets, cases=cases, out_dir=out_dir, arch=arch, precision=precision
+    )
+    if run.interrupted:
+        raise KeyboardInterrupt
+    out = []
+    for case, folder, summary in run.results():
+        if summary is None or summary.get("sweep_error"):
+            why = (summary or {}).get("message") or "no summary"
+            raise RuntimeError(f"dam-break case {case.label()} did not run ({why})")
+        r = read_dam_break(folder, summary)
+        r["wall_s"] = float(summary["compile_seconds"]) + float(summary["run_seconds"])
+        out.append(r)
+    return out
+
+
+def read_dam_break(out_dir, summary):
+    """A dam-break run's record from its folder: a dict of T, Z (Martin & Moyce variables, Z from the
+    probe's front_x over the column width L as built), H (column height / L), t, x, L, summary, D, dt."""
     data = np.genfromtxt(os.path.join(out_dir, "probes.csv"), delimiter=",", names=True)
     t, x = np.atleast_1d(data["t"]), np.atleast_1d(data["front_x"])
     h = np.atleast_1d(data["column_height"])
     ok = np.isfinite(x) & np.isfinite(h)
     t, x, h = t[ok], x[ok], h[ok]
-    L = float(scene.info["L"])
-    T, Z = theory.martin_moyce_scaling(t, x, L, float(scene.p.g))
-    del sim
+    p = summary["parameters"]
+    L = float(summary["L"])
+    T, Z = theory.martin_moyce_scaling(t, x, L, float(p["g"]))
     return dict(
         T=np.asarray(T),
         Z=np.asarray(Z),
@@ -121,9 +148,8 @@ def run_dam_break(overrides, out_dir, arch="cpu", precision=None, quiet=True, sc
         x=x,
         L=L,
         summary=summary,
-        wall_s=wall,
-        D=float(scene.p.D),
-        dt=float(scene.p.dt),
+        D=float(p["D"]),
+        dt=float(p["dt"]),
     )
 
 
