@@ -81,6 +81,10 @@ NUMERICS = {
     "split_min_density": 0.5,  # ... fluid particles with n* below this x n0 (drops, spray) keep the unsplit model
     "split_surface_plain": True,  # ... free-surface particles take the plain gradient of p' (their own p' = -P_h
     # restores them both ways), the others the option gradient
+    "surface_depth": 0.0,  # Dirichlet value on free-surface fluid particles: the hydrostatic pressure at their
+    # depth below the real surface, P_s = rho g delta s, delta = surface_depth rows of the initial lattice, s in
+    # [0, 1] how far the particle's surface faces up (1: flat top, 0: side faces, undersides, drops); 0: off (P = 0
+    # at the centres), 0.5: the surface at the top of the particles' cells (simulation.py _surface_pressure)
     "hyperviscosity": 0.005,  # c4 of a -nu4 lap(lap u) term in the explicit step, nu4 = c4 D^4/dt (0: off;
     # simulation.py _explicit): damps lattice-scale modes only (0.01 damps sloshing at 1.3 omega1)
     "settle_time": 0.0,  # damped settling before t = 0 [s] (0: off; for scenes that start at rest in

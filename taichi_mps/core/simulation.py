@@ -30,7 +30,13 @@ from .backend import not_finite
 from .grid import NeighbourGrid
 from .operators import MPSOperators
 from .particles import DUMMY, FLUID, LOST, WALL
-from .weight import lattice_gradient_norm, lattice_reference, weight_code, weight_derivative
+from .weight import (
+    lattice_gradient_norm,
+    lattice_reference,
+    lattice_surface_gradient,
+    weight_code,
+    weight_derivative,
+)
 
 SKIN = 0.3  # neighbour-list skin, in D: lists built at r* stay valid through the correction
 
@@ -55,6 +61,7 @@ BATCH_SHARED = (
     "shifting",
     "pressure_split",
     "hyperviscosity",
+    "surface_depth",
     "split_min_density",
     "split_surface_plain",
     "settle_time",
@@ -157,6 +164,9 @@ class Simulation(MPSOperators):
         self.split = bool(p.pressure_split)
         self.hyper = float(p.hyperviscosity) * self.D**4 / self.dt  # ν₄ = c₄ D⁴/Δt [m⁴/s]
         self.split_min = float(p.split_min_density)
+        # surface_depth: δ = surface_depth × the initial lattice's row spacing (0.93 D hex, D square/cubic)
+        self.surface_delta = float(p.surface_depth) * float(s0.lattice_step()[1])
+        self.surface_c = 0.9 * lattice_surface_gradient(self.D, self.re, self.dim, self.weight_code, self.lattice)
         self.split_surface_plain = bool(p.split_surface_plain)
         self.mixed_gamma = float(p.mixed_gamma)
         self.clamp = bool(p.clamp_negative)
@@ -238,6 +248,7 @@ class Simulation(MPSOperators):
         self.pres = ti.field(real, n)
         self.pmin = ti.field(real, n)
         self.ptot = ti.field(real, n)  # pressure_split: the total pressure P_h + p'
+        self.psurf = ti.field(real, n)  # Dirichlet value of the total P on free-surface fluid (surface_depth)
         self.href = ti.field(real, nc)  # ... the level of P_h = 0 per case
         self.nd = ti.field(real, n)
         self.kind = ti.field(ti.i32, n)
@@ -285,10 +296,15 @@ class Simulation(MPSOperators):
         self.case.from_numpy(self.case0)
         self.pres.fill(0)
         self.nd.fill(0)
-        # pressure_split: P_h = ρ g (y_ref − y), y_ref the highest initial fluid particle of each case
+        # pressure_split: P_h = ρ g (y_ref − y), y_ref the highest initial fluid particle of each case,
+        # + δ with surface_depth (the real surface): still water is p' ≡ 0 with either, as the dry walls'
+        # p' = 0 (P = P_h) and the α term (ρα/Δt² p') need
         fl = self.kind0 == FLUID
         self.href.from_numpy(
-            np.array([self.pos0[fl & (self.case0 == c), 1].max() for c in range(self.n_cases)], self.np_real)
+            np.array(
+                [self.pos0[fl & (self.case0 == c), 1].max() + self.surface_delta for c in range(self.n_cases)],
+                self.np_real,
+            )
         )
         self.case_nu.from_numpy(np.array([float(s.p.nu) for s in self.scenes]))
         self._forced = any(s.body_force is not None for s in self.scenes)
@@ -382,6 +398,36 @@ class Simulation(MPSOperators):
         """P_h_i = ρ g (y_ref − y_i) (pressure_split; y_ref: the case's highest initial fluid particle)."""
         return ti.static(self.rho * float(self.p.g)) * (self.href[self.case[i]] - self.x[i][1])
 
+    @ti.func
+    def _surface_pressure(self, i):
+        """Total P of free-surface fluid particle i (option ``surface_depth``). Why: a particle stands
+        for a cell, so the real surface lies δ (half a row) above its centre; P = 0 at the centres put
+        the whole field half a row low (the still tank's floor carried 1.6 % less than the water's
+        weight). P there is the hydrostatic pressure at depth δ, P_s = ρ g δ s, s the share of a flat
+        top the particle's surface faces up: s = clamp(∇C·ĝ / (0.9 |∇C|_flat), 0, 1), ∇C the
+        concentration gradient (inward normal × |∇C|, operators.py), |∇C|_flat its value at a flat top
+        of the initial lattice (weight.lattice_surface_gradient; 0.52/D on the hex lattice). Flat or
+        gently sloped tops (up to ~26°): ρgδ; vertical faces, undersides, ill-defined normals: 0
+        (as before); drops and spray (n* < split_min_density n⁰): 0. Wall and dummy neighbours count
+        only where they are not above i: the surface meets a wall at a right angle (the dry wall
+        above the water line would tilt the normal of the last particle by 30°). The hydrostatic
+        limit of the surface-offset treatments of MPS (Tsukamoto & Koshizuka's virtual surface
+        particles; Shibata et al.'s space potential particles) and of the ghost-fluid free surface."""
+        ps = ti.cast(0, self.real)
+        if ti.static(self.surface_delta > 0):
+            if self.nd[i] >= ti.static(self.split_min * self.n0):
+                g = ti.Vector(self.gravity)
+                gc = ti.Vector.zero(self.real, self.dim)
+                xi = self.x[i]
+                for k in range(self.grid.nnbr[i]):
+                    j = self.grid.nbr[i, k]
+                    rij = self.x[j] - xi
+                    if self.kind[j] == FLUID or rij.dot(g) >= 0:
+                        gc += rij * self.w_over_r2(i, k, rij, False)
+                up = self.grad_coef * gc.dot(g) / ti.static(float(self.p.g) * self.surface_c)
+                ps = ti.static(self.rho * float(self.p.g) * self.surface_delta) * ti.min(ti.max(up, 0), 1)
+        return ps
+
     @ti.kernel
     def _assemble(self, dt_arg: ti.f64):
         """n*, free-surface flags (n* < β n⁰ → Dirichlet P = 0), and the rows of
@@ -396,6 +442,13 @@ class Simulation(MPSOperators):
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
             self.surface[i] = 1 if self.carries_pressure(i) and self.nd[i] < self.beta * self.n0 else 0
+        if ti.static(self.surface_delta > 0):  # Dirichlet value of the total P on surface fluid
+            ti.loop_config(serialize=self.serial)
+            for i in range(self.n):
+                ps = ti.cast(0, self.real)
+                if self.kind[i] == FLUID and self.surface[i] == 1:
+                    ps = self._surface_pressure(i)
+                self.psurf[i] = ps
         if ti.static(self.split):  # pres holds the total P between steps; the solve is for p' = P − P_h
             ti.loop_config(serialize=self.serial)
             for i in range(self.n):
@@ -426,9 +479,12 @@ class Simulation(MPSOperators):
                     a = self.lap_coef * wij
                     diag += a
                     keep = (a > 0) & (self.surface[j] == 0)
-                    if ti.static(self.split):  # Dirichlet p' = −P_h on surface fluid, 0 on dry walls
-                        if a > 0 and self.surface[j] == 1 and self.kind[j] == FLUID:
+                    if a > 0 and self.surface[j] == 1 and self.kind[j] == FLUID:
+                        # Dirichlet: split p' = P_s − P_h on surface fluid (0 on dry walls); unsplit P = P_s
+                        if ti.static(self.split):
                             known -= a * self.p_hydro(j)
+                        if ti.static(self.surface_delta > 0):
+                            known += a * self.psurf[j]
                     if lo + up < K:
                         slot = ti.select(j > i, K - 1 - up, lo)
                         self.system.col[i, slot] = j
@@ -463,16 +519,19 @@ class Simulation(MPSOperators):
                     self.system.b[i] = b
                 else:
                     self.system.b[i] = self.gamma * dens
-                if ti.static(self.split):
+                if ti.static(self.split or self.surface_delta > 0):
                     self.system.b[i] += known
             else:
                 self.system.ncol[i] = 0
                 self.system.diag[i] = 1
                 self.system.b[i] = 0
                 self.pres[i] = 0
+                if ti.static(self.surface_delta > 0):
+                    if self.kind[i] == FLUID:
+                        self.pres[i] = self.psurf[i]  # total P = P_s on the free surface (surface_depth)
                 if ti.static(self.split):
                     if self.kind[i] == FLUID:
-                        self.pres[i] = -self.p_hydro(i)  # total P = 0 on the free surface
+                        self.pres[i] -= self.p_hydro(i)  # total P = 0 (or P_s) on the free surface
                     # dry walls and dummies: p' = 0 (left out of the split gradient, gradient_wet)
 
     def assemble(self, dt):

@@ -115,3 +115,13 @@ def lattice_gradient_norm(D, re, dim, code, lattice="square"):
     pts = lattice_points(D, re, dim, lattice)
     r = np.linalg.norm(pts, axis=1)
     return float((-weight_derivative_np(r, re, code) * r).sum())
+
+
+def lattice_surface_gradient(D, re, dim, code, lattice="square"):
+    """|∇C| = (d/n⁰) Σ_j |y_j| w/r_j² at a flat top of the initial lattice (the neighbours in the
+    particle's row and below): the reference of option ``surface_depth`` (simulation.py)."""
+    pts = lattice_points(D, re, dim, lattice)
+    pts = pts[pts[:, 1] < 1e-9 * D]
+    r = np.linalg.norm(pts, axis=1)
+    n0, _ = lattice_reference(D, re, dim, code, lattice)
+    return float(dim / n0 * (-pts[:, 1] * weight_np(r, re, code) / r**2).sum())
