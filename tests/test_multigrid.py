@@ -138,3 +138,23 @@ def test_batched_equals_alone(scene_path):
         assert L_c == sim.solver.L == 3
         assert np.abs(p - p_c).max() <= 1e-6 * np.abs(p_c).max()
         assert abs(int(it[c]) - it_c) <= 1
+
+
+def test_dam_break_positions_agree_with_mic(scene_path):
+    """100 steps of the dam break with mg and with MIC(0) (f64): every fluid particle within the bound
+    the backends are held to (tests/test_backends.py: 64 f32 ulps of the tank size, 2.6e-4 D), with
+    fewer CG iterations a step."""
+    from taichi_mps.core.particles import FLUID
+
+    out = {}
+    for pre in ("mic", "mg"):
+        sim = tm.Simulation(tm.load_scene(scene_path("dam_break.py"), {"D": 0.02, "preconditioner": pre}))
+        its = []
+        for _ in range(100):
+            sim.step()
+            its.append(int(sim.last_iterations[0]))
+        out[pre] = (sim.positions()[sim.kinds() == FLUID], float(np.mean(its)), float(np.ptp(sim.pos0[:, 0])))
+    (x_mic, it_mic, tank), (x_mg, it_mg, _) = out["mic"], out["mg"]
+    assert x_mic[:, 0].max() > 0.16  # the column did collapse
+    assert np.abs(x_mg - x_mic).max() < 64 * np.finfo(np.float32).eps * tank
+    assert it_mg < it_mic
