@@ -158,3 +158,21 @@ def test_dam_break_positions_agree_with_mic(scene_path):
     assert x_mic[:, 0].max() > 0.16  # the column did collapse
     assert np.abs(x_mg - x_mic).max() < 64 * np.finfo(np.float32).eps * tank
     assert it_mg < it_mic
+
+
+def test_auto_takes_mg_for_large_2d_cases_on_the_cpu(scene_path):
+    """preconditioner=auto: mg for 2D cases of MG_AUTO_ROWS_2D pressure rows or more, where it was the
+    faster on the cpu; MIC(0) below, and in 3D; the choice recorded for summary.json."""
+    from taichi_mps.solvers import MG_AUTO_ROWS_2D
+
+    def chosen(path, **kw):
+        sim = tm.Simulation(tm.load_scene(scene_path(path), kw))
+        rows = int((sim.kind0 != tm.DUMMY).sum())
+        return sim.solver.preconditioner, rows
+
+    pre, rows = chosen("dam_break.py", D=0.00125, L=0.25)
+    assert rows >= MG_AUTO_ROWS_2D and pre == "mg"
+    pre, rows = chosen("dam_break.py", D=0.0025, L=0.25)
+    assert rows < MG_AUTO_ROWS_2D and pre == "mic"
+    pre, rows = chosen("dam_break_3d.py", D=0.005)
+    assert rows >= MG_AUTO_ROWS_2D and pre == "mic"

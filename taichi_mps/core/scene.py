@@ -49,7 +49,7 @@ NUMERICS = {
     "alpha": 0.45e-9,  # compressibility [1/Pa] added to the PPE diagonal as rho*alpha/dt^2
     "solver": "cg",  # cg (preconditioned conjugate gradient) or jacobi (Jacobi iteration)
     "preconditioner": "auto",  # of cg: jacobi, ssor or mic (sequential sweeps: cpu only), mg (multigrid),
-    # auto = mic on cpu
+    # auto = mic on cpu (mg for 2D cases of 50,000 particles or more: solvers.MG_AUTO_ROWS_2D), jacobi on GPUs
     "ssor_omega": 1.7,  # relaxation factor of the ssor preconditioner (0 < omega < 2)
     "mic_tau": 0.97,  # mic: modified incomplete Cholesky, share of the dropped fill moved to the diagonal (0..1)
     # mg: aggregation-multigrid V-cycle (solvers/multigrid.py), rebuilt from the PPE rows every step

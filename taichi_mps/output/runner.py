@@ -517,6 +517,7 @@ class Runner:
                 "run_cpu_seconds": round(cpu_s, 4),
                 "particle_steps_per_second": (sim.n * steps_timed / loop_s) if loop_s > 0 else None,
                 "solver": sim.p.solver,
+                "preconditioner": getattr(sim.solver, "preconditioner", None),  # what auto chose
                 "solver_tol": sim.p.tol,
                 "solver_iterations_mean": float(its[:, c].mean()) if len(its) else 0.0,
                 "solver_iterations_max": int(its[:, c].max()) if len(its) else 0,

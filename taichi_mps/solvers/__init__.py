@@ -33,6 +33,11 @@ def cg_solver(system, pressure, preconditioner="jacobi", omega=1.5, tau=0.97, va
     return BlockCG(system, pressure, preconditioner, omega)
 
 
+#: ``preconditioner=auto`` on the cpu takes mg for 2D cases of at least this many pressure rows (fluid and
+#: wall particles) and MIC(0) below and in 3D: where each was the faster (benchmarks/results/bench_solvers.md,
+#: solver_scaling.md; docs/solvers.md)
+MG_AUTO_ROWS_2D = 50_000
+
 MG_KNOBS = ("mg_cell", "mg_levels", "mg_coarse", "mg_nu", "mg_coarse_sweeps", "mg_smoother", "mg_omega", "mg_scale")
 
 
@@ -50,14 +55,16 @@ def mg_solver(system, pressure, geometry, params=None, **kw):
 
 
 def make_solver(params, system, pressure, serial, parallel_cases=True, geometry=None):
-    """The solver the numerical options name (``solver``, ``preconditioner``: auto = mic on the serial
-    cpu loops, jacobi elsewhere; mg: the multigrid V-cycle, which needs the particles' ``geometry``;
-    ``ssor_omega``, ``mic_tau``, ``mg_*``)."""
+    """The solver the numerical options name (``solver``, ``preconditioner``: auto = on the serial cpu
+    loops mg for 2D cases of ``MG_AUTO_ROWS_2D`` rows or more and mic otherwise, jacobi elsewhere; mg: the
+    multigrid V-cycle, which needs the particles' ``geometry``; ``ssor_omega``, ``mic_tau``, ``mg_*``)."""
     if params.solver == "jacobi":
         return JacobiSolver(system, pressure)
     pre = params.preconditioner
     if pre == "auto":
         pre = "mic" if serial else "jacobi"
+        if serial and geometry is not None and geometry["x"].n == 2 and max(geometry["count"]) >= MG_AUTO_ROWS_2D:
+            pre = "mg"
     if pre == "mg":
         if geometry is None:
             raise ValueError("preconditioner mg needs the particles' geometry (make_solver(..., geometry=...))")
