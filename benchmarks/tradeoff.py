@@ -183,11 +183,8 @@ def dam_break_row(folder, summary):
         why = (summary or {}).get("message") or "did not run"
         return dict(status=f"error: {why}", T=np.zeros(0), Z=np.zeros(0), **dict.fromkeys(ROW_KEYS[1:], float("nan")))
     r = validation.read_dam_break(folder, summary)
-    status = summary["status"]
-    if status != "completed" and summary.get("message"):
-        status = f"{status}: {summary['message']}"
     return dict(
-        status=status,
+        status=validation.run_status(summary),
         n_particles=int(summary["n_particles"]),
         steps=int(summary["steps"]),
         dt=float(summary["parameters"]["dt"]),
@@ -292,16 +289,7 @@ def pareto(times, errs, rtol=0.01):
 COLUMNS = list(KNOBS) + [
     "dt",
     "label",
-    "status",
-    "n_particles",
-    "steps",
-    "wall_s",
-    "cpu_s",
-    "particle_steps_per_s",
-    "iterations_mean",
-    "iterations_max",
-    "unconverged_steps",
-    "max_courant",
+    *(k for k in ROW_KEYS if k != "dt"),
     "rms_vs_martin_moyce",
     "rms_vs_finest",
     "tank_layer_rms",

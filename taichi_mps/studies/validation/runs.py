@@ -75,7 +75,7 @@ def scaled_dt(D, dt_over_D=DT_OVER_D):
     return float(dt_over_D) * float(D)
 
 
-def _status(summary):
+def run_status(summary):
     """The Runner's outcome as one string: 'completed', or e.g. 'failed: <the guard's message>'."""
     if summary["status"] == "completed":
         return "completed"
@@ -258,7 +258,7 @@ def run_still_tank(
         n_particles=int(sim.n),
         steps=len(its),
         H=Hb,
-        status=_status(summary),
+        status=run_status(summary),
         summary=summary,
         wall_s=time.perf_counter() - t0,
         loop_s=float(summary["run_seconds"]),
@@ -308,7 +308,7 @@ def dam_break_snapshots(overrides, times=SNAPSHOT_TIMES, arch="cpu", precision=N
         g=float(scene.p.g),
         dt=float(scene.p.dt),
         tank_height=float(scene.p.tank_height) * float(scene.info["L"]),
-        status=_status(summary),
+        status=run_status(summary),
     )
     del runner, sim
     return shots, info
