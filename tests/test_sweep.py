@@ -85,6 +85,19 @@ def test_batch_keys_cover_the_simulation_shared_tuple():
     assert set(BATCH_SHARED) | {"end_time"} <= set(sweep_cases.BATCH_KEYS)
 
 
+def test_workers_start_without_the_nannys_malloc_trim():
+    """The embedded cluster's nannies start workers without Dask's MALLOC_TRIM_THRESHOLD_ (the rest of
+    their environment kept); a sweep whose tasks ran with it says how to start workers without it."""
+    from taichi_mps.studies.sweep_dask import trim_note, worker_environ
+
+    env = worker_environ()
+    assert env["MALLOC_TRIM_THRESHOLD_"] is None and env["OMP_NUM_THREADS"] == 1
+    assert trim_note({"task_malloc_trim_threshold": [None, None]}) is None
+    note = trim_note({"task_malloc_trim_threshold": ["65536", None]})
+    assert "MALLOC_TRIM_THRESHOLD_=65536" in note and "DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON" in note
+    assert "\n" not in note
+
+
 def test_the_last_task_takes_the_idle_cores():
     """A task's poll switches its batch's solves to every thread once it is the last one left, and not
     before; a single case and a solver without the threaded batched solve are left alone."""
@@ -136,6 +149,7 @@ def test_embedded_two_case_sweep(embedded):
     meta = json.loads((out / "sweep.json").read_text())
     assert meta["workers"] == 2 and meta["tasks"] == 2 and meta["scheduler"] == "embedded"
     assert meta["cases_done"] == 2 and meta["grid"] == {"omega_ratio": [0.9, 1.1]}
+    assert meta["task_malloc_trim_threshold"] == [None, None]  # the nannies' 64 KiB trim left out
     for folder in ("omega_ratio=0.9", "omega_ratio=1.1"):
         s = json.loads((out / folder / "summary.json").read_text())
         assert s["status"] == "completed" and s["n_cases_batched"] == 1 and s["omega_ratio"] == float(folder[-3:])

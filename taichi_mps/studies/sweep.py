@@ -234,7 +234,7 @@ def resolve_workers(text, arch, n_cases):
 def _merge_timings(timings, wall, cases, workers, tasks, mode):
     """The sweep's timing dict from its tasks' (:func:`run_sweep`'s, one a task)."""
     t0 = dict(timings[0]) if timings else {}
-    for k in ("all_threads_from_t", "worker", "pid"):
+    for k in ("all_threads_from_t", "worker", "pid", "malloc_trim_threshold"):
         t0.pop(k, None)
     t0.update(
         mode=mode,
@@ -247,6 +247,7 @@ def _merge_timings(timings, wall, cases, workers, tasks, mode):
         worker_wall_seconds=[t["wall_seconds"] for t in timings],
         worker_all_threads_from_t=[t.get("all_threads_from_t") for t in timings],
         task_workers=[t.get("worker") for t in timings],
+        task_malloc_trim_threshold=[t.get("malloc_trim_threshold") for t in timings],
     )
     return t0
 
@@ -708,6 +709,11 @@ def main(argv=None):
         return EXIT_INTERRUPTED
     if not args.quiet:
         _report(rows, timing, swept, args, run.resumed)
+    from .sweep_dask import trim_note
+
+    note = trim_note(timing)
+    if note:
+        print(note, file=sys.stderr)
     bad = [r for r in rows if r.get("status") != "completed"]
     return EXIT_FAILED if bad or len(rows) < len([c for c in cases if c.tag != "ramp"]) else 0
 

@@ -24,6 +24,15 @@ import uuid
 TOPIC = "taichi-mps-sweep"  # the workers' progress events
 POLL_SECONDS = 1.0  # how often a task reports its simulated time and reads the idle-cores event
 _PROCESS_LOCK = threading.Lock()  # one Taichi runtime a process: one task at a time
+# The embedded cluster's own periodic work, slowed: the workers' statistical profiler (a stack sample
+# every 10 ms), every process's event-loop tick (20 ms) and system monitor (0.5 s). At Dask's defaults
+# an idle 2-worker cluster burns a tenth of a core, taken from time loops that fill every core; given
+# up are the dashboard's profile and its finer system plots (docs/sweeps.md).
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
 
 
 class EngineError(RuntimeError):
@@ -174,6 +183,7 @@ def run_batch(job):
     timing["all_threads_from_t"] = poll.all_threads_from
     timing["worker"] = getattr(worker, "address", None)
     timing["pid"] = os.getpid()
+    timing["malloc_trim_threshold"] = os.environ.get("MALLOC_TRIM_THRESHOLD_")  # see worker_environ()
     return {"files": files, "timing": timing}
 
 
@@ -185,6 +195,30 @@ def cpu_cores():
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return os.cpu_count() or 1
+
+
+def worker_environ():
+    """The environment Dask's nannies set before they start a worker, with ``MALLOC_TRIM_THRESHOLD_``
+    unset (None: Dask's way). Dask sets it to 64 KiB so that workers hand freed memory back at once;
+    glibc then trims the heap on the time loop's frees (docs/sweeps.md), and a sweep's memory is steady."""
+    import dask
+
+    env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
+    env["MALLOC_TRIM_THRESHOLD_"] = None
+    return env
+
+
+def trim_note(timing):
+    """One line for a sweep whose tasks ran on workers with ``MALLOC_TRIM_THRESHOLD_`` set (a cluster's
+    nannies at Dask's defaults), saying how to start them without it; None when none did."""
+    values = sorted({v for v in timing.get("task_malloc_trim_threshold") or [] if v is not None})
+    if not values:
+        return None
+    return (
+        f"note: tasks ran on workers with MALLOC_TRIM_THRESHOLD_={', '.join(values)} (Dask's nanny default), "
+        "which slows the time loops; start the workers with "
+        "DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON=\"{'MALLOC_TRIM_THRESHOLD_': None}\" (docs/sweeps.md)"
+    )
 
 
 def has_dashboard():
@@ -199,6 +233,7 @@ class Engine:
 
     def __init__(self, scheduler=None, workers=1, arch="cpu", connect_timeout=30):
         try:
+            import dask
             from distributed import Client, LocalCluster
         except ImportError:
             raise EngineError("the sweep runs on Dask: pip install 'dask[distributed]'") from None
@@ -206,15 +241,16 @@ class Engine:
         self.cluster = None
         self.embedded = scheduler is None
         if scheduler is None:
-            self.cluster = LocalCluster(
-                n_workers=1 if self.gpu else max(1, int(workers)),
-                threads_per_worker=1,
-                processes=True,
-                memory_limit=0,
-                silence_logs=logging.ERROR,
-                dashboard_address=":8787" if has_dashboard() else None,
-                resources={"GPU": 1} if self.gpu else None,
-            )
+            with dask.config.set({**QUIET_CLUSTER, "distributed.nanny.pre-spawn-environ": worker_environ()}):
+                self.cluster = LocalCluster(
+                    n_workers=1 if self.gpu else max(1, int(workers)),
+                    threads_per_worker=1,
+                    processes=True,
+                    memory_limit=0,
+                    silence_logs=logging.ERROR,
+                    dashboard_address=":8787" if has_dashboard() else None,
+                    resources={"GPU": 1} if self.gpu else None,
+                )
             self.client = Client(self.cluster)
         else:
             try:
