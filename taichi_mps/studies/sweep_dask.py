@@ -229,9 +229,11 @@ class Engine:
     """A Dask client: ``Engine(scheduler=None, workers=N, arch=...)`` starts an embedded LocalCluster
     of N worker processes (one thread each; one GPU worker on a GPU backend), ``scheduler=ADDRESS``
     connects to a running cluster. ``slots``: how many tasks run at once (worker processes; on a GPU
-    backend those that offer the GPU resource). Use as a context manager (closes the cluster)."""
+    backend those that offer the GPU resource). ``dask_defaults``: the embedded cluster at Dask's own
+    settings, not :data:`QUIET_CLUSTER` and :func:`worker_environ` (for benchmarks/dask_background.py).
+    Use as a context manager (closes the cluster)."""
 
-    def __init__(self, scheduler=None, workers=1, arch="cpu", connect_timeout=30):
+    def __init__(self, scheduler=None, workers=1, arch="cpu", connect_timeout=30, dask_defaults=False):
         try:
             import dask
             from distributed import Client, LocalCluster
@@ -241,7 +243,8 @@ class Engine:
         self.cluster = None
         self.embedded = scheduler is None
         if scheduler is None:
-            with dask.config.set({**QUIET_CLUSTER, "distributed.nanny.pre-spawn-environ": worker_environ()}):
+            tuned = {} if dask_defaults else {**QUIET_CLUSTER, "distributed.nanny.pre-spawn-environ": worker_environ()}
+            with dask.config.set(tuned):
                 self.cluster = LocalCluster(
                     n_workers=1 if self.gpu else max(1, int(workers)),
                     threads_per_worker=1,
