@@ -15,7 +15,9 @@ one case a task on one Dask worker, so each time loop has the machine to itself;
   ``--ref-D`` with tol 1e-9, f64, cached in the output folder) on a common T grid over [0, 3];
 * a still tank (0.2 x 0.2 m, ``--tank-end`` s, pressure averaged over the last ``--tank-avg`` s) with the
   same knobs: the depth-profile error of the pressure against rho g (H - y) and its temporal noise,
-  both over rho g H (see ``taichi_mps.studies.validation.run_still_tank``).
+  both over rho g H (see ``taichi_mps.studies.validation.run_still_tank``); the tanks sample the fluid in
+  the run itself, so they are calls on the sweep's engine (``taichi_mps.studies.sweep.run_calls``, one
+  a Dask task, untimed: as many at once as there are cores).
 
 * with ``--slosh``, a shorter sloshing case (scenes/slosh.py at omega/omega_1 = 0.8, ``--slosh-end`` s,
   D and dt scaled from that scene's defaults as for the dam break) for the resolution series and the
@@ -45,7 +47,7 @@ from taichi_mps.core.scene import NUMERICS  # noqa: E402
 from taichi_mps.output import provenance  # noqa: E402
 from taichi_mps.presets import BENCHMARK_KNOBS  # noqa: E402
 from taichi_mps.studies import reference, validation  # noqa: E402
-from taichi_mps.studies.sweep import run_grid  # noqa: E402
+from taichi_mps.studies.sweep import run_calls, run_grid  # noqa: E402
 from taichi_mps.studies.sweep_cases import Case  # noqa: E402
 
 #: the base point: the dam break's D and dt/D, f64, every numerical knob at its default
@@ -533,7 +535,18 @@ def main(argv=None):
             for r, a in zip(runs, again):
                 if a["status"] == "completed" and a["cpu_s"] < r["cpu_s"]:
                     r.update({key: a[key] for key in ("cpu_s", "wall_s", "particle_steps_per_s")})
-        for i, (p, r) in enumerate(zip(pts, runs)):
+        # the still tanks sample the fluid every few steps in the run: calls on the sweep's engine,
+        # untimed, so two at a time
+        tank_calls = [
+            (
+                validation.run_still_tank,
+                (p["D"], p["dt_over_D"] * p["D"], args.tank_end, args.tank_avg),
+                dict(numerics={k: p[k] for k in SCENE_KNOBS}, arch=args.arch, precision=p["precision"]),
+            )
+            for p in pts
+        ]
+        tanks = [None] * len(pts) if args.no_tank else run_calls(tank_calls, arch=args.arch)
+        for i, (p, r, tk) in enumerate(zip(pts, runs, tanks)):
             row = dict(
                 p,
                 dt=r["dt"],
@@ -548,16 +561,7 @@ def main(argv=None):
                 row["rms_vs_martin_moyce"] = row["rms_vs_finest"] = float("nan")
             row["tank_layer_rms"] = row["tank_noise_rms"] = float("nan")
             row["tank_status"] = "skipped"
-            if not args.no_tank:
-                tk = validation.run_still_tank(
-                    p["D"],
-                    p["dt_over_D"] * p["D"],
-                    args.tank_end,
-                    args.tank_avg,
-                    numerics={k: p[k] for k in SCENE_KNOBS},
-                    arch=args.arch,
-                    precision=p["precision"],
-                )
+            if tk is not None:
                 row.update(tank_layer_rms=tk["layer_rms"], tank_noise_rms=tk["noise_rms"], tank_status=tk["status"])
             if args.slosh and slosh_applies(p):
                 row.update(

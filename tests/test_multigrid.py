@@ -114,13 +114,14 @@ def test_solution_equals_direct_solve(one_case):
     assert it[0] < it_j[0] / 2
 
 
-def test_batched_equals_alone(scene_path):
+def test_batched_equals_alone(scene_path, one_case):
     """Each case has its own lattice of cells and so its own hierarchy: the batch's levels are the
-    cases' levels side by side, and the batched solve gives each case's pressure alone."""
+    cases' levels side by side, and the batched solve gives each case's pressure alone (the first
+    case alone is the module's one_case, whose automatic hierarchy has the 3 levels asked for here)."""
     kws = [{"mg_levels": 3}, {"L": 0.12, "mg_levels": 3}]
     alone = []
-    for kw in kws:
-        sim = assembled(dam(scene_path, **kw))
+    for make in (lambda: one_case, lambda: assembled(dam(scene_path, **kws[1]))):  # one runtime at a time
+        sim = make()
         sim.solver.setup()
         sizes = sim.solver.levels_sizes()
         sim.pres.fill(0)

@@ -377,6 +377,35 @@ def run_grid(scene, grid=None, sets=None, cases=None, out_dir=None, workers="aut
     return run.run(scheduler=scheduler, workers=n)
 
 
+def run_calls(calls, workers="auto", arch="cpu", scheduler=None):
+    """Independent runs that are not cases of a scene (a run that samples the fluid every step, as
+    validation's still tanks do) on the sweep's engine: ``calls`` [(function, args, kwargs)], each
+    function one of the installed package (the workers import it), run as a Dask task of its own on
+    an embedded cluster of ``workers`` processes (auto: one a core, at most one a call) or the cluster
+    at ``scheduler``. Returns the results in order; raises RuntimeError naming the first that failed,
+    EngineError when no cluster can be had."""
+    from .sweep_dask import Engine, run_call
+
+    calls = list(calls)
+    if not calls:
+        return []
+    n = resolve_workers(workers, arch, len(calls)) if scheduler is None else None
+    results, errors = [None] * len(calls), {}
+
+    def done(i, result, error):
+        results[i] = result
+        if error is not None:
+            errors[i] = error
+
+    jobs = [(dict(fn=fn, args=tuple(args), kwargs=dict(kwargs)), 1) for fn, args, kwargs in calls]
+    with Engine(scheduler=scheduler, workers=n or 1, arch=arch) as engine:
+        engine.run(jobs, done, task=run_call)
+    if errors:
+        i = min(errors)
+        raise RuntimeError(f"{calls[i][0].__name__} (call {i + 1} of {len(calls)}): {errors[i]}")
+    return results
+
+
 def run_parallel(scene_path, specs, out_dirs, workers, batched=True, arch="cpu", precision=None, quiet=False):
     """The cases ``specs`` ([(name, overrides)]) in the folders ``out_dirs`` on an embedded Dask cluster
     of ``workers`` processes (:class:`SweepRun`); returns (summaries in order, timing dict). For

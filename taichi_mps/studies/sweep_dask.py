@@ -187,6 +187,13 @@ def run_batch(job):
     return {"files": files, "timing": timing}
 
 
+def run_call(job):
+    """One Dask task of :func:`taichi_mps.studies.sweep.run_calls`: ``job["fn"](*job["args"],
+    **job["kwargs"])`` in this process (a run that samples every step itself, e.g. the still tank)."""
+    with _PROCESS_LOCK:
+        return job["fn"](*job["args"], **job["kwargs"])
+
+
 # ------------------------------------------------------------------ the client's side
 
 
@@ -306,10 +313,11 @@ class Engine:
                 pass
             self.cluster = None
 
-    def run(self, jobs, on_done, progress=None, retries=2):
-        """Submit one task a job (``jobs``: [(job dict, n_cases)]), call ``on_done(index, result or
-        None, error text or None)`` as each ends (in the order they end) and ``progress(done_cases,
-        fraction, elapsed)`` about every second. Ctrl-C cancels what is left and re-raises."""
+    def run(self, jobs, on_done, progress=None, retries=2, task=run_batch):
+        """Submit one task a job (``jobs``: [(job dict, n_cases)]; ``task(job)`` runs it, by default
+        :func:`run_batch`), call ``on_done(index, result or None, error text or None)`` as each ends
+        (in the order they end) and ``progress(done_cases, fraction, elapsed)`` about every second.
+        Ctrl-C cancels what is left and re-raises."""
         from distributed import Event
 
         sweep_id = uuid.uuid4().hex[:8]
@@ -335,7 +343,7 @@ class Engine:
                 state[key] = 0.0
                 sizes[key] = n
                 fut = self.client.submit(
-                    run_batch, job, key=key, pure=False, retries=retries, resources={"GPU": 1} if self.gpu else None
+                    task, job, key=key, pure=False, retries=retries, resources={"GPU": 1} if self.gpu else None
                 )
                 futures[fut] = i
             pending = set(futures)

@@ -18,7 +18,9 @@ Items (``--only`` picks some, comma-separated):
 ``convergence``
     Dam-break front and still-tank pressure at D, D/2, D/4 (dt scaled with D, same Courant number):
     error of each against the finest run (and, for the tank, against rho g (H - y)) and the observed
-    order (least-squares log-log slope, :func:`taichi_mps.studies.theory.observed_order`).
+    order (least-squares log-log slope, :func:`taichi_mps.studies.theory.observed_order`). The fronts
+    run through the sweep (batched where they can share a Simulation), the tanks as calls on its
+    engine (:func:`taichi_mps.studies.sweep.run_calls`: they sample the fluid in the run itself).
 ``hydrostatic``
     A still tank (W x H fluid box) left to settle; time-averaged pressure against rho g (H - y)
     (profile error), its slope, the bottom pressure, the temporal noise and the particle drift.

@@ -184,22 +184,20 @@ def item_convergence(rep, cfg, arch, precision, log):
     for r in fronts:
         r["err_vs_finest"] = front_difference(r["T"], r["Z"], fin["T"], fin["Z"]) if r is not fin else 0.0
         r["col_vs_finest"] = front_difference(r["T"], r["H"], fin["T"], fin["H"]) if r is not fin else 0.0
-    Dt0 = cfg["conv_tank_D"]
-    tanks = []
-    for f in (1, 2, 4):
-        D = Dt0 / f
-        r = run_still_tank(
-            D,
-            scaled_dt(D),
-            cfg["conv_tank_end"],
-            cfg["conv_tank_avg"],
-            cfg["tank_W"],
-            cfg["tank_H"],
-            arch=arch,
-            precision=precision,
-            out_dir=os.path.join(rep.out_dir, "runs", f"conv_tank_D{D:g}"),
+    from ..sweep import run_calls
+
+    # the tanks sample the fluid every few steps in the run itself: calls on the sweep's engine
+    tank_Ds = [cfg["conv_tank_D"] / f for f in (1, 2, 4)]
+    calls = [
+        (
+            run_still_tank,
+            (D, scaled_dt(D), cfg["conv_tank_end"], cfg["conv_tank_avg"], cfg["tank_W"], cfg["tank_H"]),
+            dict(arch=arch, precision=precision, out_dir=os.path.join(rep.out_dir, "runs", f"conv_tank_D{D:g}")),
         )
-        tanks.append(r)
+        for D in tank_Ds
+    ]
+    tanks = run_calls(calls, arch=arch)
+    for D, r in zip(tank_Ds, tanks):
         log(
             f"convergence tank D={D:g}: {r['n_particles']} particles, {r['wall_s']:.1f} s, "
             f"layer error {r['layer_rms']:.4f}"
