@@ -92,15 +92,21 @@ def item_front3d(rep, cfg, arch, precision, log):
     D, depth = float(cfg["front3d_D"]), float(cfg["front3d_depth"])
     dt = scaled_dt(D)
     common = {"D": D, "dt": dt, "nu": 1e-6, "end_time": cfg["front3d_end"], "probe_interval": 0.005}
-    r3 = run_dam_break(
-        dict(common, depth=depth),
-        os.path.join(rep.out_dir, "runs", "front3d"),
-        arch,
-        precision,
-        scene_file="dam_break_3d.py",
+    from ..sweep import run_calls
+
+    # two scenes, not a grid of one: calls on the sweep's engine, side by side
+    r3, r2 = run_calls(
+        [
+            (
+                run_dam_break,
+                (dict(common, depth=depth), os.path.join(rep.out_dir, "runs", "front3d"), arch, precision),
+                dict(scene_file="dam_break_3d.py"),
+            ),
+            (run_dam_break, (common, os.path.join(rep.out_dir, "runs", "front3d_2d"), arch, precision), {}),
+        ],
+        arch=arch,
     )
     log(f"front3d: 3D run, {r3['summary']['n_particles']} particles ({r3['wall_s']:.1f} s)")
-    r2 = run_dam_break(common, os.path.join(rep.out_dir, "runs", "front3d_2d"), arch, precision)
     log(f"front3d: 2D run at the same D ({r2['wall_s']:.1f} s)")
     e3, e2 = front_errors(r3["T"], r3["Z"]), front_errors(r2["T"], r2["Z"])
     ko = reference.load_front("koshizuka_oka_mps")
