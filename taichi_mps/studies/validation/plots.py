@@ -5,6 +5,8 @@ import numpy as np
 from .. import reference, theory
 from .metrics import REFERENCES
 
+ROUND_OFF = 1e-9  # an error (over rho g H) below this is round-off: not drawn on a log scale
+
 
 def _plt():
     import matplotlib
@@ -128,9 +130,11 @@ def plot_convergence(front_runs, tank_runs, path):
         ("p_err_vs_finest", "tank: P vs finest", "^-"),
     ):
         v = np.array([r.get(key, np.nan) for r in tank_runs])
-        mm_ = np.isfinite(v) & (v > 0)
+        mm_ = np.isfinite(v) & (v > ROUND_OFF)
         if mm_.any():
             a3.loglog(Dt[mm_], v[mm_], st, label=lab)
+        elif np.isfinite(v).any():  # e.g. the noise of the split pressure: at round-off, off the scale
+            a3.plot([], [], st, label=f"{lab} < {ROUND_OFF:g} (round-off, not drawn)")
     a3.set_xlabel("D [m]")
     a3.set_ylabel("error (Z, or P / ρgH)")
     a3.set_title("errors against D", fontsize=10)
