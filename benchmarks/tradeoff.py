@@ -536,7 +536,7 @@ def main(argv=None):
                 if a["status"] == "completed" and a["cpu_s"] < r["cpu_s"]:
                     r.update({key: a[key] for key in ("cpu_s", "wall_s", "particle_steps_per_s")})
         # the still tanks sample the fluid every few steps in the run: calls on the sweep's engine,
-        # untimed, so two at a time
+        # untimed, so as many at once as there are cores
         tank_calls = [
             (
                 validation.run_still_tank,

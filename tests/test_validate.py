@@ -13,7 +13,7 @@ import pytest
 
 from taichi_mps import presets
 from taichi_mps.core.scene import SceneError
-from taichi_mps.studies import sweep, validation
+from taichi_mps.studies import validation
 from taichi_mps.studies.validation import items as validation_items
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -282,7 +282,7 @@ def test_front3d_item_tables_both_runs_against_the_references(tmp_path, monkeypa
 
     monkeypatch.setattr(validation_items, "run_dam_break", fake_run)
     # the item's two runs are calls on the sweep's engine: here in this process, so the stand-in runs
-    monkeypatch.setattr(sweep, "run_calls", lambda calls, **kw: [fn(*a, **k) for fn, a, k in calls])
+    monkeypatch.setattr(validation_items, "run_calls", lambda calls, **kw: [fn(*a, **k) for fn, a, k in calls])
     rep = validation.Report(str(tmp_path))
     rep.item = "front3d"
     cfg = dict(validation.SETTINGS["full"])

@@ -25,9 +25,9 @@ TOPIC = "taichi-mps-sweep"  # the workers' progress events
 POLL_SECONDS = 1.0  # how often a task reports its simulated time and reads the idle-cores event
 _PROCESS_LOCK = threading.Lock()  # one Taichi runtime a process: one task at a time
 # The embedded cluster's own periodic work, slowed: the workers' statistical profiler (a stack sample
-# every 10 ms), every process's event-loop tick (20 ms) and system monitor (0.5 s). At Dask's defaults
-# an idle 2-worker cluster burns a tenth of a core, taken from time loops that fill every core; given
-# up are the dashboard's profile and its finer system plots (docs/sweeps.md).
+# every 10 ms), every process's event-loop tick (20 ms) and system monitor (0.5 s). Whatever it burns
+# is taken from time loops that fill every core (benchmarks/dask_background.py); given up are the
+# dashboard's profile and its finer system plots (docs/sweeps.md).
 QUIET_CLUSTER = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
@@ -321,7 +321,9 @@ class Engine:
         from distributed import Event
 
         sweep_id = uuid.uuid4().hex[:8]
-        idle_event = f"taichi-mps-sweep-{sweep_id}-last" if self.embedded and not self.gpu else None
+        # only run_batch reads the idle-cores event (Poll)
+        idle = task is run_batch and self.embedded and not self.gpu
+        idle_event = f"taichi-mps-sweep-{sweep_id}-last" if idle else None
         state = {}  # task key -> fraction of its simulated time done
 
         def on_event(event):

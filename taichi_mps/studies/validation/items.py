@@ -11,6 +11,7 @@ import os
 import numpy as np
 
 from .. import reference, theory
+from ..sweep import run_calls
 from ..sweep_cases import Case, format_value
 from .metrics import (
     OFF_RESONANCE,
@@ -92,8 +93,6 @@ def item_front3d(rep, cfg, arch, precision, log):
     D, depth = float(cfg["front3d_D"]), float(cfg["front3d_depth"])
     dt = scaled_dt(D)
     common = {"D": D, "dt": dt, "nu": 1e-6, "end_time": cfg["front3d_end"], "probe_interval": 0.005}
-    from ..sweep import run_calls
-
     # two scenes, not a grid of one: calls on the sweep's engine, side by side
     r3, r2 = run_calls(
         [
@@ -190,8 +189,6 @@ def item_convergence(rep, cfg, arch, precision, log):
     for r in fronts:
         r["err_vs_finest"] = front_difference(r["T"], r["Z"], fin["T"], fin["Z"]) if r is not fin else 0.0
         r["col_vs_finest"] = front_difference(r["T"], r["H"], fin["T"], fin["H"]) if r is not fin else 0.0
-    from ..sweep import run_calls
-
     # the tanks sample the fluid every few steps in the run itself: calls on the sweep's engine
     tank_Ds = [cfg["conv_tank_D"] / f for f in (1, 2, 4)]
     calls = [
