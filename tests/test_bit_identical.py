@@ -17,11 +17,30 @@ RUNS = {
     "dam_break": ([("dam_break", {"D": 0.02})], 40),
     "slosh_pair": ([("slosh", {"D": 0.03, "omega_ratio": r}) for r in (0.9, 1.1)], 40),
     "dam_break_3d": ([("dam_break_3d", {"D": L / 6, "depth": 3 * L / 6, "dt": 0.0025})], 20),
+    # the model before issue 17 (the validation's side-by-side row) and the surface-depth option
+    "model_before": (
+        [
+            (
+                "dam_break",
+                {
+                    "D": 0.02,
+                    "pressure_split": False,
+                    "source": "density",
+                    "hyperviscosity": 0,
+                    "split_surface_plain": False,
+                },
+            )
+        ],
+        40,
+    ),
+    "surface_depth": ([("dam_break", {"D": 0.02, "surface_depth": 0.5})], 40),
 }
 
 EXPECTED = {
     "dam_break": "74fdf9ac576f0b56609c126a1ac1a29aaf9b55551d89d801ce7609419643f8ad",
     "dam_break_3d": "cb995bb9181113884340276e4ca7fab4d575657b90b50b4a75bd7be7786b1ddc",
+    "model_before": "f79eaabed15488a26030f1876aa541611203ff24fa5e18f8483519ee66fdee6b",
+    "surface_depth": "4ec26a6e6a2f2bc1a408895f9d1fffcf8b7d3249478f8351e1223fdb492f0540",
     "slosh_pair": "e3f2012b3beb72d3efc8ed735246f4a651de8bf8a867bb3c4d1ae1ce1eefd9a1",
 }
 
