@@ -1,6 +1,6 @@
 """What the embedded Dask cluster of a sweep costs by itself: the cpu seconds its processes (scheduler
 and client in this process, the nannies and workers in theirs) burn while no task runs, at Dask's own
-settings and with the sweep's (:data:`taichi_mps.studies.sweep_dask.QUIET_CLUSTER`, the workers
+settings and with the sweep's (:data:`taichi_mps.studies.sweep.engine.QUIET_CLUSTER`, the workers
 started without ``MALLOC_TRIM_THRESHOLD_``), alternated.
 
     python benchmarks/dask_background.py                    # 2 workers, 3 rounds of 30 s each way
@@ -20,7 +20,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import _results  # noqa: E402
 import psutil  # noqa: E402  (a dependency of distributed)
 
-from taichi_mps.studies.sweep_dask import Engine  # noqa: E402
+from taichi_mps.studies.sweep.engine import Engine  # noqa: E402
 
 SETTINGS = {"dask": True, "sweep": False}  # name -> Engine's dask_defaults
 

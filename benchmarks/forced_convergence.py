@@ -27,8 +27,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     import _results
 
-    from taichi_mps.studies.slosh import forced_response
-    from taichi_mps.studies.theory import wall_elevation_amplitude
+    from taichi_mps.output.sloshing import forced_response
+    from taichi_mps.theory import wall_elevation_amplitude
 
     lengths = [float(v) for v in args.lengths.split(",")]
     rows = []

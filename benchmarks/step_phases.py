@@ -24,7 +24,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from taichi_mps.studies.sweep import DEFAULT_RATIOS, build_scenes, default_scene_path, parse_ratios  # noqa: E402
+from taichi_mps.studies.sweep.cases import DEFAULT_RATIOS, make_cases, parse_grid, parse_sets  # noqa: E402
 
 PHASES = ("forces", "explicit", "reorder", "grid", "collision", "assembly", "solve", "correction", "guards")
 
@@ -98,11 +98,18 @@ def measure(argv=None):
         return 2
     import taichi as ti
 
+    from taichi_mps.core.scene import load_scene, load_scene_module
     from taichi_mps.core.simulation import Simulation
     from taichi_mps.output.guards import Guards
 
-    sets = dict(s.split("=", 1) for s in args.sets)
-    scenes, _ = build_scenes(default_scene_path(), parse_ratios(args.ratios), sets)
+    module = load_scene_module("slosh")
+    try:
+        grid = parse_grid([f"omega_ratio={args.ratios}"], module, "slosh")
+        sets = parse_sets(args.sets, module, "slosh", grid)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    scenes = [load_scene("slosh", c.overrides) for c in make_cases(grid, sets)]  # the sweep's cases, in one batch
     sim = Simulation(scenes, arch=args.arch, precision=args.precision, parallel_solves=args.parallel_solves)
     guards = Guards(sim, warn=lambda line: None)
     nc = sim.n_cases

@@ -5,12 +5,14 @@
     python benchmarks/sweep_benchmark.py --end-time 20        # the full sweep
     python benchmarks/sweep_benchmark.py --mode batched --end-time 2 --arch cuda
 
-Modes: ``batched`` (one Simulation holding all cases: one launch per step phase, the pressure solves
-of the cases side by side on the cpu's threads), ``sequential`` (one Simulation per case, one after
-another: the baseline), ``workers`` (the cases split over ``--workers`` processes, each batched on
-one core). Prints, per mode: wall seconds (set-up + compile + time loop), the time loop alone, ms per
-step, and the extrapolation of the time loop to the full 20 s (20,000 steps) plus the measured
-set-up; then the speed-ups against sequential. A short end_time starts from rest, where the pressure
+Every mode runs the cases as the sweep does (:func:`taichi_mps.studies.sweep.run_grid`, an embedded
+Dask cluster): ``batched`` (one worker, one task: one Simulation holding all cases, one launch per
+step phase, the pressure solves of the cases side by side on the cpu's threads once it is the only
+task), ``sequential`` (one worker, one case a task: one Simulation per case, one after another: the
+baseline), ``workers`` (the cases split over ``--workers`` processes, each batched on one core).
+Prints, per mode: wall seconds (cluster start + set-up + compile + time loop), the time loop alone
+(the sequential mode's tasks summed), ms per step, and the extrapolation of the time loop to the
+full 20 s (20,000 steps) plus the measured set-up; then the speed-ups against sequential. A short end_time starts from rest, where the pressure
 solve needs fewer iterations than later in the run, so the extrapolation is a lower bound. On a
 shared machine the figures move with the load: the load average is printed before and after, and
 the cpu time of the process and its workers too (a sequential run uses one core, so on an idle
@@ -25,15 +27,9 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from taichi_mps.studies.sweep import (  # noqa: E402
-    DEFAULT_RATIOS,
-    build_scenes,
-    case_specs,
-    default_scene_path,
-    parse_ratios,
-    run_parallel,
-    run_sweep,
-)
+from taichi_mps.core.scene import load_scene_module  # noqa: E402
+from taichi_mps.studies.sweep import run_grid  # noqa: E402
+from taichi_mps.studies.sweep.cases import DEFAULT_RATIOS, parse_grid, parse_sets  # noqa: E402
 
 FULL_STEPS = 20000
 
@@ -67,9 +63,14 @@ def main(argv=None):
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--out-dir", default=None, help="where the runs write (default a temporary folder)")
     args = ap.parse_args(argv)
-    ratios = parse_ratios(args.ratios)
-    sets = dict(s.split("=", 1) for s in args.sets)
-    sets["end_time"] = str(args.end_time)
+    module = load_scene_module("slosh")
+    try:
+        grid = parse_grid([f"omega_ratio={args.ratios}"], module, "slosh")
+        sets = parse_sets([*args.sets, f"end_time={args.end_time:g}"], module, "slosh", grid)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    ratios = grid["omega_ratio"]
     out = args.out_dir or tempfile.mkdtemp(prefix="sweep_bench_")
     modes = {"both": ("batched", "sequential"), "all": ("batched", "workers", "sequential")}.get(
         args.mode, (args.mode,)
@@ -81,35 +82,30 @@ def main(argv=None):
         flush=True,
     )
     for mode in modes:
-        scenes, names = build_scenes(default_scene_path(), ratios, sets)
-        dirs = [os.path.join(out, mode, n) for n in names]
-        for d in dirs:
-            os.makedirs(d, exist_ok=True)
         t0, c0 = time.perf_counter(), _cpu()
-        if mode == "workers":
-            specs = case_specs(ratios, sets)
-            summaries, timing = run_parallel(
-                default_scene_path(),
-                specs,
-                dirs,
-                args.workers,
-                batched=True,
-                arch=args.arch,
-                precision=args.precision,
-                quiet=True,
-            )
-        else:
-            summaries, timing = run_sweep(
-                scenes, dirs, batched=(mode == "batched"), arch=args.arch, precision=args.precision, quiet=True
-            )
+        run = run_grid(
+            "slosh",
+            grid=grid,
+            sets=sets,
+            out_dir=os.path.join(out, mode),
+            workers=args.workers if mode == "workers" else 1,
+            batched=mode != "sequential",
+            arch=args.arch,
+            precision=args.precision,
+        )
         wall = time.perf_counter() - t0
         cpu = _cpu() - c0
-        steps = timing["steps"]
-        loop = timing["loop_seconds"]
+        if run.interrupted:
+            return 130
+        summaries = [s or {"status": "missing"} for _, _, s in run.results()]
+        steps = int(round(args.end_time / float(run.cases[0].params["dt"])))
+        # one worker runs the sequential mode's tasks one after another; the others' overlap
+        loops = [t["loop_seconds"] for t in run.timings]
+        loop = sum(loops) if mode == "sequential" else max(loops, default=0.0)
         per_step = loop / max(steps - 1, 1)
         overhead = wall - loop
         full = per_step * FULL_STEPS + overhead
-        its = sum(s["solver_iterations_mean"] for s in summaries) / len(summaries)
+        its = sum(s.get("solver_iterations_mean", float("nan")) for s in summaries) / len(summaries)
         bad = [s["status"] for s in summaries if s["status"] != "completed"]
         results[mode] = dict(wall=wall, loop=loop, per_step=per_step, full=full, cpu=cpu)
         label = f"workers={args.workers}" if mode == "workers" else mode

@@ -48,7 +48,7 @@ from taichi_mps.output import provenance  # noqa: E402
 from taichi_mps.presets import BENCHMARK_KNOBS  # noqa: E402
 from taichi_mps.studies import reference, validation  # noqa: E402
 from taichi_mps.studies.sweep import run_calls, run_grid  # noqa: E402
-from taichi_mps.studies.sweep_cases import Case  # noqa: E402
+from taichi_mps.studies.sweep.cases import Case  # noqa: E402
 
 #: the base point: the dam break's D and dt/D, f64, every numerical knob at its default
 BASE = dict(D=0.008, dt_over_D=0.125, precision="f64", **{k: NUMERICS[k] for k in BENCHMARK_KNOBS})

@@ -10,17 +10,11 @@ import numpy as np
 import pytest
 
 import taichi_mps as tm
+from taichi_mps.core.forcing import Sway
 from taichi_mps.core.scene import resolve_parameters
-from taichi_mps.output.probes import ProbeKernels
-from taichi_mps.studies.slosh import (
-    Forcing,
-    WallElevationProbe,
-    crest_amplitude,
-    linear_from_rest,
-    ramp_response,
-    wall_elevation_numpy,
-)
-from taichi_mps.studies.theory import omega1, omega_m, wall_elevation_amplitude
+from taichi_mps.output.probes import ProbeKernels, WallElevationProbe, wall_elevation_numpy
+from taichi_mps.output.sloshing import crest_amplitude, ramp_response
+from taichi_mps.theory import linear_from_rest, omega1, omega_m, wall_elevation_amplitude
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SLOSH = os.path.join(ROOT, "scenes", "slosh.py")
@@ -30,11 +24,11 @@ SLOSH = os.path.join(ROOT, "scenes", "slosh.py")
 
 
 def test_forcing_is_X0_omega2_cos_and_ramp_is_minus_Xdd():
-    f = Forcing(0.006, 7.0)
+    f = Sway(0.006, 7.0)
     for t in (0.0, 0.1, 1.234, 19.9):
         assert f(t) == pytest.approx((0.006 * 49.0 * math.cos(7.0 * t), 0.0), abs=1e-15)
     # ramp: f = -X'' of X = X0 cos(phase(t)), checked by central differences
-    r = Forcing(0.006, 5.0, 9.0, 10.0)
+    r = Sway(0.006, 5.0, 9.0, 10.0)
     h = 1e-4
     for t in (0.5, 3.0, 7.7):
         X = [0.006 * math.cos(r.phase(s)) for s in (t - h, t, t + h)]
@@ -150,7 +144,7 @@ def test_crest_amplitude_on_synthetic_records():
 
 
 def test_ramp_response_reads_crest_per_cycle():
-    f = Forcing(0.006, 4.0, 8.0, 20.0)
+    f = Sway(0.006, 4.0, 8.0, 20.0)
     t = np.arange(0, 20.0, 0.005)
     amp = lambda w: 0.01 + 0.002 * w / 4.0  # noqa: E731   response depending on the frequency
     eta = amp(f.omega_at(t)) * np.cos(f.phase(t))
@@ -292,7 +286,7 @@ def test_slosh_cli_run_writes_probes_and_amplitude(tmp_path):
 
 
 def test_sweep_command_writes_csv_and_plot(tmp_path):
-    from taichi_mps.studies.sweep import main
+    from taichi_mps.studies.sweep.cli import main
 
     out = tmp_path / "sw"
     rc = main(
@@ -362,7 +356,7 @@ def test_sweep_command_writes_csv_and_plot(tmp_path):
 def test_forced_response_recovers_the_steady_amplitude_from_a_record_that_beats():
     """On linear theory started from rest (forced + free modes, undamped) the fit at ω returns the
     steady |A(ω)| while A* does not; near resonance, where 20 s hold no beat, it says so (None)."""
-    from taichi_mps.studies.slosh import forced_response
+    from taichi_mps.output.sloshing import forced_response
 
     g, l, h, X0 = 9.81, 0.6, 0.36, 0.006
     w1 = omega1(g, l, h)

@@ -14,8 +14,9 @@ import time
 
 import pytest
 
-from taichi_mps.studies import sweep, sweep_cases
-from taichi_mps.studies.sweep_dask import Poll
+from taichi_mps.studies.sweep import cases as sweep_cases
+from taichi_mps.studies.sweep import cli as sweep
+from taichi_mps.studies.sweep.worker import Poll
 
 pytest.importorskip("distributed")
 
@@ -88,7 +89,7 @@ def test_batch_keys_cover_the_simulation_shared_tuple():
 def test_workers_start_without_the_nannys_malloc_trim():
     """The embedded cluster's nannies start workers without Dask's MALLOC_TRIM_THRESHOLD_ (the rest of
     their environment kept); a sweep whose tasks ran with it says how to start workers without it."""
-    from taichi_mps.studies.sweep_dask import trim_note, worker_environ
+    from taichi_mps.studies.sweep.engine import trim_note, worker_environ
 
     env = worker_environ()
     assert env["MALLOC_TRIM_THRESHOLD_"] is None and env["OMP_NUM_THREADS"] == 1

@@ -6,9 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from taichi_mps.studies import reference, theory
+from taichi_mps import theory
+from taichi_mps.studies import reference
 from taichi_mps.studies.reference import front_differences, front_max_abs, front_rms, load_front
-from taichi_mps.studies.theory import (
+from taichi_mps.theory import (
     hydrostatic_pressure,
     martin_moyce_scaling,
     martin_moyce_unscale,

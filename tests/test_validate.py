@@ -81,8 +81,8 @@ def test_validate_runs_all_items_tiny(tmp_path):
     md = open(os.path.join(out, "validation.md")).read()
     assert "Observed order" in md and "Hydrostatics" in md
     # the ν cases ran through the sweep: each its folder, batched over the embedded cluster's workers
-    from taichi_mps.studies.sweep_cases import format_value
-    from taichi_mps.studies.sweep_dask import cpu_cores
+    from taichi_mps.studies.sweep.cases import format_value
+    from taichi_mps.studies.sweep.engine import cpu_cores
 
     batched = []
     for nu in validation.NU_VALUES:
@@ -106,7 +106,7 @@ def test_still_tank_metrics_tiny():
 
 
 def test_sloshing_report_against_linear_theory(tmp_path):
-    from taichi_mps.studies import theory
+    from taichi_mps import theory
 
     rep = validation.Report(str(tmp_path))
     g, l, h, X0 = 9.81, 0.6, 0.36, 0.006
@@ -124,7 +124,7 @@ def test_sloshing_report_against_linear_theory(tmp_path):
 
 def test_sloshing_from_a_sweep_folder(tmp_path):
     """validate --sweep-dir reads a finished sweep's sweep.csv / sweep.json."""
-    from taichi_mps.studies import theory
+    from taichi_mps import theory
 
     g, l, h, X0 = 9.81, 0.6, 0.36, 0.006
     w1 = theory.omega1(g, l, h)

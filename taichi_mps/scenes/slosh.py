@@ -1,14 +1,14 @@
 """Sloshing: a tank l = 0.6 m wide with water h = 0.36 m deep (h/l = 0.6) is shaken horizontally,
 X(t) = X0 cos ωt with X0 = 6 mm. In the tank's frame the water feels f_x = X0 ω² cos ωt (computed on the
-host each step) on top of gravity. ``omega_ratio`` = ω/ω₁ with ω₁ from linear theory,
+host each step, taichi_mps/core/forcing.py) on top of gravity. ``omega_ratio`` = ω/ω₁ with ω₁ from linear theory,
 ω₁² = (πg/l) tanh(πh/l) (``omega1=seed``: the study's printed tanh(2πh/l), 2.3 % higher).
 
     python -m taichi_mps scenes/slosh.py --set omega_ratio=0.9
     python -m taichi_mps.sweep                      # the amplitude-response sweep, 17 cases batched
 
-probes.csv: eta_left, eta_right (wall elevations above h, m); summary.json: amplitude (A*, mean crest
-of eta_right over the last amp_periods forcing periods), amplitude_over_l, omega, omega1, omega_ratio.
-See taichi_mps/slosh.py for the definitions.
+probes.csv: eta_left, eta_right, eta_mean (wall elevations above h, m; taichi_mps/output/probes.py);
+summary.json: amplitude (A*, mean crest of eta_right over the last amp_periods forcing periods),
+amplitude_over_l, omega, omega1, omega_ratio, linear theory (taichi_mps/output/sloshing.py).
 
 ``ramp_to`` > 0 sweeps ω/ω₁ linearly from omega_ratio to ramp_to over ``ramp_time`` (default: the whole
 run) within one run, as an experiment does; summary.json then holds the crest of each cycle against ω/ω₁.
@@ -17,8 +17,11 @@ run) within one run, as an experiment does; summary.json then holds the crest of
 import numpy as np
 
 import taichi_mps as tm
+from taichi_mps.core.forcing import Sway
+from taichi_mps.output.probes import WallElevationProbe
 from taichi_mps.output.sensors import WALL_PROBE_PARAMETERS, add_wall_probes
-from taichi_mps.studies.slosh import Forcing, WallElevationProbe, make_finalize, natural_frequency
+from taichi_mps.output.sloshing import make_finalize
+from taichi_mps.theory import omega1
 
 PARAMETERS = {
     "D": 0.01,  # particle spacing [m] (60 x 36 = 2,160 fluid particles)
@@ -63,15 +66,14 @@ def build(p):
     half_row = 0.5 * float(np.min(np.diff(ys))) if len(ys) > 1 else 0.5 * D
     still = float(ys.max()) + half_row
     p["l"], p["h"] = l, n_fluid * D * D / l
-    w1 = natural_frequency(p)
+    w1 = omega1(float(p.g), float(p.l), float(p.h), formula=p.omega1)
     w = float(p.omega_ratio) * w1
     if p.ramp_to > 0:
         t_ramp = float(p.ramp_time) if p.ramp_time > 0 else float(p.end_time)
-        forcing = Forcing(p.X0, w, float(p.ramp_to) * w1, t_ramp)
+        forcing = Sway(p.X0, w, float(p.ramp_to) * w1, t_ramp)
     else:
-        forcing = Forcing(p.X0, w)
+        forcing = Sway(p.X0, w)
     scene.body_force = forcing
-    scene.forcing = forcing
     scene.add_probe(WallElevationProbe(l, still, strip=float(p.probe_strip) * D, half_row=half_row))
     add_wall_probes(scene, p, "right")
     scene.finalize = make_finalize(p, forcing, w, w1)

@@ -18,7 +18,7 @@ Items (``--only`` picks some, comma-separated):
 ``convergence``
     Dam-break front and still-tank pressure at D, D/2, D/4 (dt scaled with D, same Courant number):
     error of each against the finest run (and, for the tank, against rho g (H - y)) and the observed
-    order (least-squares log-log slope, :func:`taichi_mps.studies.theory.observed_order`). The fronts
+    order (least-squares log-log slope, :func:`taichi_mps.theory.observed_order`). The fronts
     run through the sweep (batched where they can share a Simulation), the tanks as calls on its
     engine (:func:`taichi_mps.studies.sweep.run_calls`: they sample the fluid in the run itself).
 ``hydrostatic``
@@ -26,7 +26,8 @@ Items (``--only`` picks some, comma-separated):
     (profile error), its slope, the bottom pressure, the temporal noise and the particle drift.
 ``sloshing``
     The amplitude-response curve A*/l against omega/omega_1 with linear theory, from
-    :mod:`taichi_mps.studies.sweep` (the sloshing issue); marked *pending* if that module is not available.
+    ``python -m taichi_mps.sweep`` (:mod:`taichi_mps.studies.sweep`), or a finished sweep's folder
+    (``--sweep-dir``); marked *pending* if the sweep gave no amplitudes.
 
 ``--quick`` runs every item at a coarse resolution, for tests and development; its numbers are not
 validation results.

@@ -10,9 +10,11 @@ import os
 
 import numpy as np
 
-from .. import reference, theory
+from ... import theory
+from .. import reference
 from ..sweep import run_calls
-from ..sweep_cases import Case, format_value
+from ..sweep.cases import Case, format_value
+from ..sweep.cli import main as sweep_main
 from .metrics import (
     OFF_RESONANCE,
     REFERENCES,
@@ -384,18 +386,6 @@ def read_sweep(sweep_dir):
 def item_sloshing(rep, cfg, arch, precision, log, quick, sweep_dir=None):
     """Runs ``python -m taichi_mps.sweep`` (or reads an existing sweep's folder, ``--sweep-dir``)."""
     if sweep_dir is None:
-        try:
-            from .. import sweep
-        except ImportError:
-            sweep = None
-        if sweep is None or not hasattr(sweep, "main"):
-            rep.add("sloshing", "all", "status", "pending")
-            rep.section(
-                "### Sloshing amplitude response (Fig. 3)\n\n**Pending**: needs the sloshing sweep "
-                "(`taichi_mps/studies/sweep.py`, issue 4)."
-            )
-            log("sloshing: pending (no taichi_mps.sweep)")
-            return None
         sweep_dir = os.path.join(rep.out_dir, "runs", "sweep")
         argv = ["--out-dir", sweep_dir, "--quiet", "--arch", arch]
         if quick:
@@ -406,7 +396,7 @@ def item_sloshing(rep, cfg, arch, precision, log, quick, sweep_dir=None):
         if precision:
             argv += ["--precision", precision]
         log(f"sloshing: python -m taichi_mps.sweep {' '.join(argv)}")
-        rc = sweep.main(argv)
+        rc = sweep_main(argv)
         if rc not in (0, 1):
             raise RuntimeError(f"the sweep failed (exit {rc})")
     try:

@@ -4,7 +4,8 @@ deviations from linear theory."""
 
 import numpy as np
 
-from .. import reference, theory
+from ... import theory
+from .. import reference
 
 #: the reference fronts, (name in :mod:`taichi_mps.studies.reference`, label)
 REFERENCES = (
@@ -122,7 +123,7 @@ def layer_profile_difference(profile, finest):
 
 
 def convergence_order(Ds, errs):
-    """Observed order (:func:`taichi_mps.studies.theory.observed_order`) from the finite, positive
+    """Observed order (:func:`taichi_mps.theory.observed_order`) from the finite, positive
     errors only; NaN with fewer than two of them."""
     Ds, errs = np.asarray(Ds, float), np.asarray(errs, float)
     m = np.isfinite(errs) & (errs > 0)

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from .. import reference, theory
+from ... import theory
+from .. import reference
 from .metrics import REFERENCES
 
 ROUND_OFF = 1e-9  # an error (over rho g H) below this is round-off: not drawn on a log scale

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from .. import theory
+from ... import theory
 from . import metrics
 
 NU_VALUES = (0.0, 1e-6, 1e-5, 1e-4)

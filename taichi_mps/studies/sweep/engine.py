@@ -1,29 +1,18 @@
-"""The sweep's engine on Dask (``dask[distributed]``): an embedded ``LocalCluster`` (one worker process a
-cpu core, one thread each; one worker with ``GPU=1`` on a GPU backend) or a running cluster
-(``--scheduler tcp://HOST:PORT``); one task a batch of cases (:func:`run_batch`); every finished
-task's case folders written on the client's side too; progress from the workers' events.
-
-A task runs its batch with :func:`taichi_mps.studies.sweep.run_sweep` in the worker process. Tasks of
-one process never overlap (Taichi has one runtime a process): a worker should have one thread
-(``dask worker ADDRESS --nthreads 1 --nworkers N``); one with more threads runs its tasks one after
-another and solves each batch's cases on all its threads. On the embedded cluster, the task left
-running last solves its batch's cases on every cpu thread (the other workers' cores are idle by
-then): an ``Event`` that the client sets when one task is left, read by the task every second.
+"""The sweep's engine on Dask (``dask[distributed]``), the client's side: an embedded ``LocalCluster``
+(one worker process a cpu core, one thread each; one worker with ``GPU=1`` on a GPU backend) or a
+running cluster (``--scheduler tcp://HOST:PORT``); one task a job (:mod:`.worker`: a batch of cases,
+or a call of :func:`run_calls`); progress from the workers' events.
 """
 
-import hashlib
 import importlib.util
 import logging
 import os
 import sys
-import tempfile
-import threading
 import time
 import uuid
 
-TOPIC = "taichi-mps-sweep"  # the workers' progress events
-POLL_SECONDS = 1.0  # how often a task reports its simulated time and reads the idle-cores event
-_PROCESS_LOCK = threading.Lock()  # one Taichi runtime a process: one task at a time
+from .worker import TOPIC, run_batch, run_call
+
 # The embedded cluster's own periodic work, slowed: the workers' statistical profiler (a stack sample
 # every 10 ms), every process's event-loop tick (20 ms) and system monitor (0.5 s). Whatever it burns
 # is taken from time loops that fill every core (benchmarks/dask_background.py); given up are the
@@ -39,169 +28,27 @@ class EngineError(RuntimeError):
     """The cluster cannot run the sweep (no scheduler, no worker, no GPU worker); one line."""
 
 
-# ------------------------------------------------------------------ the worker's side
-
-
-def scene_spec(scene):
-    """How a task finds the scene on a worker: ("bundled", name) for a bundled scene, else ("file",
-    absolute path, the file's text), the text written to a temporary file on a worker that lacks
-    that file (another machine)."""
-    from .. import scenes
-    from ..core.scene import scene_path
-
-    path = os.path.abspath(scene_path(scene))
-    for name, p in scenes.bundled().items():
-        if os.path.abspath(p) == path:
-            return ("bundled", name, None)
-    with open(path, encoding="utf-8") as f:
-        return ("file", path, f.read())
-
-
-def _scene_file(spec):
-    kind, ref, text = spec
-    if kind == "bundled":
-        return ref
-    try:
-        with open(ref, encoding="utf-8") as f:
-            if f.read() == text:
-                return ref
-    except OSError:
-        pass
-    d = os.path.join(tempfile.gettempdir(), "taichi_mps_scenes", hashlib.sha1(text.encode()).hexdigest()[:16])
-    os.makedirs(d, exist_ok=True)
-    path = os.path.join(d, os.path.basename(ref))
-    if not os.path.isfile(path):
-        tmp = f"{path}.{os.getpid()}.part"
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    return path
-
-
-def _case_dirs(out_dir, folders):
-    """The case folders on this worker: under ``out_dir`` where it can be written (the same or a
-    shared file system), else under a temporary folder (the client writes the files it gets back).
-    A stale summary.json is removed first, so a run cut short never looks completed."""
-    try:
-        dirs = [os.path.join(out_dir, f) for f in folders]
-        for d in dirs:
-            os.makedirs(d, exist_ok=True)
-    except OSError:
-        root = tempfile.mkdtemp(prefix="taichi_mps_sweep_")
-        dirs = [os.path.join(root, f) for f in folders]
-        for d in dirs:
-            os.makedirs(d, exist_ok=True)
-    for d in dirs:
-        try:
-            os.remove(os.path.join(d, "summary.json"))
-        except FileNotFoundError:
-            pass
-    return dirs
-
-
-class Poll:
-    """The Runner's poll of a task (every probe interval; acts every ``interval`` wall seconds):
-    reports the simulated time to the client (a worker event), and once ``is_last()`` says this task is
-    the only one left, switches the batch's pressure solves to every cpu thread (the same arithmetic
-    a case, so the same results). ``is_last``: a callable, or None (never)."""
-
-    def __init__(self, report=None, is_last=None, interval=POLL_SECONDS):
-        self.report, self.is_last, self.interval = report, is_last, float(interval)
-        self.last = -float("inf")
-        self.all_threads_from = None  # simulated time of the switch (None: no switch)
-
-    def __call__(self, sim):
-        now = time.perf_counter()
-        if now - self.last < self.interval:
-            return
-        self.last = now
-        if self.report is not None:
-            self.report(sim.t)
-        solver = sim.solver  # the batched Eisenstat solve (mic, ssor) is the one with threads
-        if (
-            self.is_last is not None
-            and self.all_threads_from is None
-            and sim.n_cases > 1
-            and getattr(solver, "variant", None) == "eisenstat"
-            and solver.parallel_cases is False
-            and self.is_last()
-        ):
-            solver.parallel_cases = True
-            self.all_threads_from = sim.t
-
-
-def run_batch(job):
-    """One Dask task: the batch ``job["cases"]`` ([(folder, overrides)]) of the scene ``job["scene"]``
-    (:func:`scene_spec`) run in this process. Returns the folders' files (summary.json, probes.csv as
-    text), the timing of :func:`taichi_mps.studies.sweep.run_sweep` and this worker's address."""
-    from ..core.scene import load_scene
-    from .sweep import run_sweep
-
-    try:
-        from distributed import Event, get_worker
-
-        worker = get_worker()
-    except (ImportError, ValueError):
-        worker = None
-    report = is_last = None
-    nthreads = 1
-    if worker is not None:
-        key, end = job["key"], job["end_time"]
-
-        def report(t):
-            worker.log_event(TOPIC, {"key": key, "t": float(t), "end": end})
-
-        nthreads = int(getattr(getattr(worker, "state", worker), "nthreads", 1) or 1)
-        if job.get("idle_event"):
-            event = Event(job["idle_event"])
-            is_last = event.is_set
-    folders = [f for f, _ in job["cases"]]
-    with _PROCESS_LOCK:
-        scene = _scene_file(job["scene"])
-        dirs = _case_dirs(job["out_dir"], folders)
-        scenes = [load_scene(scene, ov) for _, ov in job["cases"]]
-        poll = Poll(report, is_last)
-        _, timing = run_sweep(
-            scenes,
-            dirs,
-            batched=True,
-            arch=job["arch"],
-            precision=job["precision"],
-            quiet=True,
-            poll=poll,
-            parallel_solves=nthreads > 1,
-        )
-    files = {}
-    for folder, d in zip(folders, dirs):
-        files[folder] = {}
-        for name in ("summary.json", "probes.csv"):
-            try:
-                with open(os.path.join(d, name), encoding="utf-8") as f:
-                    files[folder][name] = f.read()
-            except OSError:
-                pass
-    timing["all_threads_from_t"] = poll.all_threads_from
-    timing["worker"] = getattr(worker, "address", None)
-    timing["pid"] = os.getpid()
-    timing["malloc_trim_threshold"] = os.environ.get("MALLOC_TRIM_THRESHOLD_")  # see worker_environ()
-    return {"files": files, "timing": timing}
-
-
-def run_call(job):
-    """One Dask task of :func:`taichi_mps.studies.sweep.run_calls`: ``job["fn"](*job["args"],
-    **job["kwargs"])`` in this process (a run that samples every step itself, e.g. the still tank)."""
-    with _PROCESS_LOCK:
-        return job["fn"](*job["args"], **job["kwargs"])
-
-
-# ------------------------------------------------------------------ the client's side
-
-
 def cpu_cores():
     try:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return os.cpu_count() or 1
+
+
+def resolve_workers(text, arch, n_jobs):
+    """``--workers``: a whole number >= 1, or auto (cpu: one a core, at most one a job; GPU: 1): the
+    worker processes of the embedded cluster."""
+    if str(text).strip().lower() == "auto":
+        if arch != "cpu":
+            return 1
+        return max(1, min(cpu_cores(), n_jobs))
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"--workers {text}: use auto or a whole number of 1 or more")
+    return n
 
 
 def worker_environ():
@@ -385,6 +232,33 @@ class Engine:
                 self.client.unsubscribe_topic(TOPIC)
             except Exception:  # noqa: BLE001
                 pass
+
+
+def run_calls(calls, workers="auto", arch="cpu", scheduler=None):
+    """Independent runs that are not cases of a scene (a run that samples the fluid every step, as
+    validation's still tanks do) on the sweep's engine: ``calls`` [(function, args, kwargs)], each
+    function one of the installed package (the workers import it), run as a Dask task of its own on
+    an embedded cluster of ``workers`` processes (auto: one a core, at most one a call) or the cluster
+    at ``scheduler``. Returns the results in order; raises RuntimeError naming the first that failed,
+    EngineError when no cluster can be had."""
+    calls = list(calls)
+    if not calls:
+        return []
+    n = resolve_workers(workers, arch, len(calls)) if scheduler is None else None
+    results, errors = [None] * len(calls), {}
+
+    def done(i, result, error):
+        results[i] = result
+        if error is not None:
+            errors[i] = error
+
+    jobs = [(dict(fn=fn, args=tuple(args), kwargs=dict(kwargs)), 1) for fn, args, kwargs in calls]
+    with Engine(scheduler=scheduler, workers=n or 1, arch=arch) as engine:
+        engine.run(jobs, done, task=run_call)
+    if errors:
+        i = min(errors)
+        raise RuntimeError(f"{calls[i][0].__name__} (call {i + 1} of {len(calls)}): {errors[i]}")
+    return results
 
 
 def _takes_n_workers(client):

@@ -3,7 +3,7 @@
 Pure numpy; no Taichi.  Contents:
 
 * linear sloshing theory for a 2D rectangular tank (:func:`omega1`, :func:`omega_m`,
-  :func:`wall_elevation_amplitude`);
+  :func:`wall_elevation_amplitude`, and from rest under the runs' protocol :func:`linear_from_rest`);
 * hydrostatics (:func:`hydrostatic_pressure`);
 * the Martin & Moyce (1952) dam-break scaling (:func:`martin_moyce_scaling`,
   :func:`martin_moyce_unscale`);
@@ -30,6 +30,7 @@ __all__ = [
     "omega_m",
     "wavenumber_m",
     "wall_elevation_amplitude",
+    "linear_from_rest",
     "hydrostatic_pressure",
     "martin_moyce_scaling",
     "martin_moyce_unscale",
@@ -285,6 +286,29 @@ def wall_elevation_amplitude(omega, X0, g, l, h, n_modes=None, tol=1e-12):
 # ---------------------------------------------------------------------------
 # Hydrostatics
 # ---------------------------------------------------------------------------
+
+
+def linear_from_rest(t, omega, X0, g, l, h, n_modes=256):
+    """Linear wall elevation η(+l/2, t) of the tank shaken as X = X₀ cos ωt from rest (η = 0, u = 0 at
+    t = 0), without damping:  η = Σ_m A_m (cos ωt − cos ω_m t),  A_m the m-th term of the steady
+    series of :func:`wall_elevation_amplitude` (Σ_m A_m = A(ω)). Evaluated as
+    C_m · 2 sin((ω+ω_m)t/2)/(ω_m+ω) · sin((ω_m−ω)t/2)/(ω_m−ω), finite at resonance (where it grows
+    like t/2); the first ``n_modes`` modes (the rest is below 1e-3 X₀ω²l/(2g)).
+
+    This is linear theory under the protocol of the runs (and of the study), which start from rest:
+    the free modes never decay and the record beats, so its mean crest differs from A(ω) (off
+    resonance it is some 1.2–1.5 times larger over 20 s). Apply :func:`taichi_mps.output.sloshing.crest_amplitude` to it for
+    the like-for-like A*."""
+    t = np.asarray(t, float)
+    m = np.arange(1, int(n_modes) + 1, dtype=float)
+    k = (2 * m - 1) * np.pi / l
+    th = np.tanh(k * h)
+    wm = np.sqrt(g * k * th)
+    cm = X0 * omega**2 * 4 * th / (l * k)
+    tt = t[:, None]
+    fast = 2 * np.sin(0.5 * (omega + wm) * tt) / (wm + omega)
+    slow = 0.5 * tt * np.sinc((wm - omega) * tt / (2 * np.pi))  # sin((wm−ω)t/2)/(wm−ω)
+    return (fast * slow) @ cm
 
 
 def hydrostatic_pressure(y, H, rho, g):

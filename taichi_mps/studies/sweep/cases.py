@@ -1,6 +1,6 @@
 """The cases of a sweep (``python -m taichi_mps.sweep``): ``--grid`` and ``--set`` read and checked
 against the scene, the cartesian product, each case's folder, the batches of cases that can share one
-``Simulation``, and which cases ``--resume`` may skip. No Dask here (:mod:`.sweep_dask` runs them).
+``Simulation``, and which cases ``--resume`` may skip. No Dask here (:mod:`.engine` runs them).
 
 A case is its parameter overrides; its identity for ``--resume`` is the scene's whole resolved
 parameter set (``summary.json["parameters"]``), so any changed parameter makes it a new case.
@@ -12,8 +12,12 @@ import math
 import os
 import re
 
-from ..core.scene import CHOICES, NUMERICS, SceneError, coerce
-from ..core.simulation import BATCH_SHARED as SIMULATION_SHARED  # batched cases agree on these
+from ...core.scene import CHOICES, NUMERICS, SceneError, coerce, load_scene
+from ...core.simulation import BATCH_SHARED as SIMULATION_SHARED  # batched cases agree on these
+from ...output.runner import _json_default
+
+#: the slosh scene's grid when none is given: the study's 17 ratios ω/ω₁ (its Fig. 3)
+DEFAULT_RATIOS = (0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 0.96, 0.97, 0.98, 0.99, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25, 1.3)
 
 #: what a batch shares in this sweep: the Simulation's keys, every numerical option (the Runner and the
 #: guards read probe_interval, frame_interval, pressure_average and the guard thresholds of case 0) and
@@ -37,6 +41,11 @@ class Case:
 
     def label(self):
         return ", ".join(f"{k}={format_value(v)}" for k, v in self.values.items()) or self.folder
+
+
+def scene_name(scene):
+    """A scene's name as the sweep prints it: a bundled name, or a scene file's name without .py."""
+    return os.path.splitext(os.path.basename(scene))[0]
 
 
 def format_value(v):
@@ -136,16 +145,12 @@ def make_cases(grid, sets, extra=()):
 
 def jsonable(params):
     """The parameters as summary.json stores them (the round trip through JSON)."""
-    from ..output.runner import _json_default
-
     return json.loads(json.dumps(dict(params), default=_json_default))
 
 
 def build_cases(scene, cases):
     """Build every case's scene here, before anything runs: the scene's own checks (SceneError, with
     the case named) and each case's resolved parameters and dim."""
-    from ..core.scene import load_scene
-
     for c in cases:
         try:
             s = load_scene(scene, c.overrides)
