@@ -14,6 +14,7 @@ import importlib.util
 import math
 import os
 import sys
+from importlib import resources
 
 import numpy as np
 
@@ -209,11 +210,20 @@ def resolve_parameters(defaults, overrides):
     return p
 
 
+def bundled_scenes():
+    """{name: path} of the scene files that ship with the package (``taichi_mps/scenes/``), sorted by
+    name; found with importlib.resources, as package data (the scene files import this module)."""
+    root = resources.files("taichi_mps").joinpath("scenes")
+    return {
+        f.name[:-3]: str(f)
+        for f in sorted(root.iterdir(), key=lambda f: f.name)
+        if f.name.endswith(".py") and not f.name.startswith("_")
+    }
+
+
 def scene_path(scene):
     """The file of ``scene``: a path to a scene .py file, or the name of a bundled scene
     (``dam_break``, see ``python -m taichi_mps --list``)."""
-    from .. import scenes
-
     if os.path.isfile(scene):
         if not scene.endswith(".py"):
             raise SceneError(
@@ -221,7 +231,7 @@ def scene_path(scene):
                 "bundled scene (python -m taichi_mps --list)"
             )
         return scene
-    names = scenes.bundled()
+    names = bundled_scenes()
     name = scene[:-3] if scene.endswith(".py") else scene
     if os.sep not in scene and name in names:
         return names[name]

@@ -3,17 +3,10 @@ directory, ``python -m taichi_mps --list`` lists them. Each is a scene file (``P
 ``build(p)``, see ``taichi_mps/core/scene.py``) to read and copy as the start of one's own."""
 
 import ast
-from importlib import resources
 
+from ..core.scene import bundled_scenes as bundled  # {name: path}; the loader resolves names with it
 
-def bundled():
-    """{name: path} of the bundled scene files, sorted by name."""
-    root = resources.files(__name__)
-    return {
-        f.name[:-3]: str(f)
-        for f in sorted(root.iterdir(), key=lambda f: f.name)
-        if f.name.endswith(".py") and not f.name.startswith("_")
-    }
+__all__ = ["bundled", "summary"]
 
 
 def summary(path):

@@ -70,6 +70,7 @@ def default_scene_path():
 
 
 def parse_ratios(text):
+    """``--ratios R1,R2,...``: the ω/ω₁ values (positive numbers); ValueError with one line."""
     try:
         vals = [float(v) for v in text.replace(" ", "").split(",") if v]
     except ValueError:
