@@ -64,19 +64,27 @@ def _valid_names(module):
     return {**NUMERICS, **getattr(module, "PARAMETERS", {})}
 
 
+def _name_and_text(flag, item, form, names, scene_name):
+    """The NAME and the text after '=' of a ``--grid`` or ``--set`` item, NAME one of ``names``."""
+    if "=" not in item:
+        raise ValueError(f"{flag} {item}: write {form}")
+    name, text = (s.strip() for s in item.split("=", 1))
+    if name not in names:
+        raise ValueError(
+            f"{flag} {item}: unknown parameter '{name}' of scene {scene_name}; valid names: {', '.join(sorted(names))}"
+        )
+    return name, text
+
+
 def parse_grid(items, module, scene_name):
     """``--grid NAME=V1,V2,...`` items -> {name: [values]} (values of the default's type), checked
     against the scene's parameters and NUMERICS; ValueError with one line on a bad item."""
     names = _valid_names(module)
     grid = {}
     for item in items:
-        if "=" not in item:
-            raise ValueError(f"--grid {item}: write NAME=V1,V2,..., e.g. --grid omega_ratio=0.9,1.0,1.1")
-        name, text = (s.strip() for s in item.split("=", 1))
-        if name not in names:
-            raise ValueError(
-                f"--grid {item}: unknown parameter '{name}' of scene {scene_name}; valid names: {', '.join(sorted(names))}"
-            )
+        name, text = _name_and_text(
+            "--grid", item, "NAME=V1,V2,..., e.g. --grid omega_ratio=0.9,1.0,1.1", names, scene_name
+        )
         if name in grid:
             raise ValueError(f"--grid {name}: given twice; put all its values in one --grid {name}=V1,V2,...")
         texts = [t.strip() for t in text.split(",")]
@@ -106,13 +114,7 @@ def parse_sets(items, module, scene_name, grid):
     names = _valid_names(module)
     out = {}
     for item in items:
-        if "=" not in item:
-            raise ValueError(f"--set {item}: write NAME=VALUE, e.g. --set end_time=5")
-        k, v = (s.strip() for s in item.split("=", 1))
-        if k not in names:
-            raise ValueError(
-                f"--set {item}: unknown parameter '{k}' of scene {scene_name}; valid names: {', '.join(sorted(names))}"
-            )
+        k, v = _name_and_text("--set", item, "NAME=VALUE, e.g. --set end_time=5", names, scene_name)
         if k in grid:
             raise ValueError(f"--set {k}: the sweep sets it per case (--grid {k}=...); drop one of the two")
         out[k] = v

@@ -52,37 +52,15 @@ def response_plot(path, rows, summaries, p):
     th = np.abs(wall_elevation_amplitude(x * w1, float(p.X0), float(p.g), float(p.l), float(p.h))) / float(p.l)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
     ax.plot(x, th, "k-", lw=1.2, label="linear theory |A(ω)|/l")
+    points = (  # (row key, marker, its style, label)
+        ("amplitude_over_l", "o", dict(color="tab:blue"), "MPS: A*/l (mean crest above mean level)"),
+        ("half_height_over_l", "s", dict(mfc="none", color="tab:orange"), "MPS: half crest-to-trough /l"),
+        ("theory_from_rest_over_l", "x", dict(color="k"), "linear theory from rest, same A* rule"),
+        ("forced_over_l", "D", dict(ms=4, color="tab:purple"), "MPS: response at ω (free mode fitted apart)"),
+    )
     if rows:
-        ax.plot(
-            ratios,
-            [num(r["amplitude_over_l"]) for r in rows],
-            "o",
-            color="tab:blue",
-            label="MPS: A*/l (mean crest above mean level)",
-        )
-        ax.plot(
-            ratios,
-            [num(r["half_height_over_l"]) for r in rows],
-            "s",
-            mfc="none",
-            color="tab:orange",
-            label="MPS: half crest-to-trough /l",
-        )
-        ax.plot(
-            ratios,
-            [num(r["theory_from_rest_over_l"]) for r in rows],
-            "x",
-            color="k",
-            label="linear theory from rest, same A* rule",
-        )
-        ax.plot(
-            ratios,
-            [num(r.get("forced_over_l")) for r in rows],
-            "D",
-            ms=4,
-            color="tab:purple",
-            label="MPS: response at ω (free mode fitted apart)",
-        )
+        for key, marker, style, label in points:
+            ax.plot(ratios, [num(r.get(key)) for r in rows], marker, **style, label=label)
     for s in summaries:
         rr = s.get("ramp_response")
         if rr:
