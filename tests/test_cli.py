@@ -154,15 +154,15 @@ def test_quiet_run_prints_nothing_but_taichi_banner(tmp_path):
 
 
 def test_tqdm_bar_on_a_terminal(monkeypatch):
-    from taichi_mps.output.runner import _Progress
+    from taichi_mps.output.progress import Progress
 
     buf = io.StringIO()
     monkeypatch.setattr(sys, "stderr", buf)
-    bar = _Progress(40, 0.001, tty=True)
+    bar = Progress(None, 40, tty=True)
     bar.restart(1)
     for k in range(2, 41):
         bar.update(k, k * 0.001)
-    bar.write("warning: a line above the bar")
+    bar.say("warning: a line above the bar")
     bar.close()
     text = buf.getvalue()
     assert "40/40" in text and "step/s" in text and "t=0.040s" in text

@@ -22,7 +22,7 @@ import zipfile
 import numpy as np
 
 from ..core.scene import SceneError
-from .runner import _json_default
+from .jsonio import json_default
 
 FORMAT = 1
 KEEP = 2
@@ -90,7 +90,7 @@ def write(out_dir, sim, meta, extra=None):
     arrays = particle_state(sim)
     arrays.update(extra or {})
     meta = dict(meta, format=FORMAT, t=sim.t, steps=sim.steps, n=sim.n, arch=sim.arch, precision=sim.precision)
-    arrays["meta"] = np.frombuffer(json.dumps(meta, default=_json_default).encode("utf-8"), np.uint8)
+    arrays["meta"] = np.frombuffer(json.dumps(meta, default=json_default).encode("utf-8"), np.uint8)
     with open(tmp, "wb") as f:
         np.savez(f, **arrays)
         f.flush()

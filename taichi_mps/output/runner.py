@@ -1,17 +1,17 @@
-"""The time loop: step, advance time, probe, render and save when due (separate from the physics).
+"""The time loop: a clock over the outputs of a run (separate from the physics).
 
-``Runner(sim, out_dirs, ...)`` runs every case of a Simulation to ``end_time`` and writes, per case,
-``probes.csv`` and ``summary.json`` into its output folder (and, for case 0, the movie and the optional
-particle snapshots). Outputs are always left valid: probes are written a complete line at a time, the
-summary and snapshots atomically, and the movie is closed on any exit (error or Ctrl-C included).
+``Runner(sim, out_dirs, ...)`` runs every case of a Simulation to ``end_time``: after each step it
+writes every output that is due (outputs.py: guards, sensor windows, probes.csv, movie frames and
+the preview, VTU/NPZ snapshots, checkpoints, progress), and at the end ``summary.json`` per case.
+Outputs are always left valid: probes are written a complete line at a time, the summary and
+snapshots atomically, and the movie is closed on any exit (error or Ctrl-C included).
 
-After every step the guards (guards.py) check for non-finite values, the Courant number and the
-pressure solve, and raise GuardStop (status "failed", message naming step, time and likely cause);
-``preview=True`` shows the frames in a window (preview.py; quitting there gives status "stopped").
+How a run ends sets its status: "completed"; "failed" when a guard (guards.py) or the Simulation
+stopped it (the message names step, time and likely cause); "stopped" when quit from the preview
+window; "interrupted" by Ctrl-C; "error" for a bug (recorded, then raised). Where the run can go on
+(completed, failed, interrupted) a final checkpoint is written.
 """
 
-import csv
-import json
 import os
 import signal
 import sys
@@ -24,26 +24,61 @@ from ..core.particles import DUMMY, FLUID, WALL
 from ..core.simulation import SimulationError
 from .averaging import PressureAverage
 from .guards import Guards, GuardStop, start_check
+from .jsonio import json_default as _json_default  # noqa: F401 - the sweep imports these from here
+from .jsonio import write_json_atomic
+from .outputs import (
+    Checkpoints,
+    FrameFields,
+    Frames,
+    GuardCheck,
+    PressureSamples,
+    ProbeTable,
+    SensorWindows,
+    Snapshots,
+)
+from .preview import PreviewQuit
 from .probes import ProbeKernels
+from .progress import Progress
 from .provenance import code_version
 
 
-def write_json_atomic(path, data):
-    tmp = path + ".part"
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=2, default=_json_default)
-        f.write("\n")
-    os.replace(tmp, path)
+class _Timing:
+    """Wall and CPU time of a run: set-up and compilation (to the end of the first step), then the
+    loop (the process's CPU time too: less disturbed by other jobs)."""
+
+    def __init__(self):
+        self.t_start = time.perf_counter()
+        self.compile_s = 0.0
+        self.t_loop = self.cpu_loop = None
+        self.t_end = self.cpu_end = None
+
+    def set_up_done(self):
+        self.compile_s = time.perf_counter() - self.t_start
+
+    def first_step_done(self, step_s):
+        self.compile_s += step_s
+        self.t_loop, self.cpu_loop = time.perf_counter(), time.process_time()
+
+    def stop(self):
+        self.t_end, self.cpu_end = time.perf_counter(), time.process_time()
+
+    def loop_seconds(self):
+        if self.t_loop is None:
+            return 0.0
+        return (self.t_end or time.perf_counter()) - self.t_loop
+
+    def cpu_seconds(self):
+        if self.t_loop is None:
+            return 0.0
+        return (self.cpu_end or time.process_time()) - self.cpu_loop
 
 
-def _json_default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
+#: how an exception ends a run: (status, does the run get a final checkpoint)
+_ENDINGS = (
+    ((SimulationError, GuardStop), "failed", True),
+    (PreviewQuit, "stopped", False),
+    (KeyboardInterrupt, "interrupted", True),
+)
 
 
 class Runner:
@@ -94,196 +129,98 @@ class Runner:
         self.checkpoint_interval = -1.0 if checkpoint_interval is None else float(checkpoint_interval)
         self.resume = resume  # (path, meta, arrays) of checkpoint.latest: go on from there
         self.checkpoints = []  # paths written by this run
+        self.outputs = []  # what the loop writes when due (outputs.py), in order
+        self.pressure_average = None
+        self.timing = _Timing()
+        self._earlier = dict(compile_seconds=0.0, run_seconds=0.0, steps_timed=0, frame_seconds=0.0, restarts=0)
+        self._resumed = {}  # frames and the VTU series of the run a restart goes on with
 
     @property
     def max_courant(self):
         return self.guards.max_courant
 
+    def _output(self, kind):
+        return next((o for o in self.outputs if isinstance(o, kind)), None)
+
+    @property
+    def frames(self):
+        """Movie frames written (over restarts too)."""
+        out = self._output(Frames)
+        return out.count if out is not None else int(self._resumed.get("frames", 0))
+
+    @property
+    def frame_seconds(self):
+        out = self._output(Frames)
+        return out.seconds if out is not None else 0.0
+
     def _say(self, line, stream=None):
         stream = stream or sys.stdout
         if self.bar is not None and self.bar.tty:
-            self.bar.write(line)
+            self.bar.say(line)
         else:
             print(line, file=stream, flush=True)
 
     def _say_err(self, line):
         self._say(line, sys.stderr)
 
-    # ---------------------------------------------------------------- outputs
-    def _open_probe_files(self, resumed=False):
-        """probes.csv of each case: new, or on a restart cut back to the rows the checkpoint had
-        written (a run that went on past its last checkpoint wrote more) and continued."""
-        self._csv_files, self._csv = [], []
-        for c, d in enumerate(self.out_dirs):
-            path = os.path.join(d, "probes.csv")
-            if resumed:
-                with open(path, "r+b") as f:
-                    f.truncate(int(self._probe_rows[c]))
-                f = open(path, "a", newline="", buffering=1)
-                w = csv.writer(f)
-            else:
-                f = open(path, "w", newline="", buffering=1)
-                w = csv.writer(f)
-                w.writerow(["t"] + [name for pr in self.probes[c] for name in pr.columns])
-            self._csv_files.append(f)
-            self._csv.append(w)
-
     def record_probes(self):
-        values = [[] for _ in range(self.sim.n_cases)]
-        done = {}
-        for c in range(self.sim.n_cases):
-            for pr in self.probes[c]:
-                key = id(pr) if not hasattr(pr, "shared_key") else pr.shared_key
-                if key not in done:
-                    done[key] = pr.measure()
-                values[c].extend(done[key][c].tolist())
-        for c, w in enumerate(self._csv):
-            w.writerow([f"{self.sim.t:.6g}"] + [f"{v:.6g}" for v in values[c]])
-        return values
-
-    def _check(self):
-        """Guards after every step (guards.py): non-finite values, Courant number, solver."""
-        self.guards.check_step()
+        """A row of probes.csv per case now; returns the values (per case, a list)."""
+        return self.probe_table.write_row()
 
     # ---------------------------------------------------------------- the loop
     def run(self, end_time=None):
         sim = self.sim
         end_time = float(end_time if end_time is not None else max(float(s.p.end_time) for s in sim.scenes))
         n_steps = int(round(end_time / sim.dt))
-        probe_every = max(1, int(round(float(sim.p.probe_interval) / sim.dt)))
-        frame_every = max(1, int(round(self.frame_interval / sim.dt)))
         for d in self.out_dirs:
             os.makedirs(d, exist_ok=True)
-        self._windowed = []
-        for plist in self.probes:
-            for pr in plist:
-                steps = pr.steps_before_record(sim.dt) if hasattr(pr, "steps_before_record") else 0
-                if steps > 0:
-                    pr.window_steps = steps
-                    self._windowed.append(pr)
-        k_avg = int(sim.p.get("pressure_average", 0) or 0)
-        drawn = self.movie_path or self.preview or self.vtu_every or self.npz_every
-        self.pressure_average = PressureAverage(sim, min(k_avg, frame_every)) if k_avg > 0 and drawn else None
-        self._earlier = dict(compile_seconds=0.0, run_seconds=0.0, steps_timed=0, frame_seconds=0.0, restarts=0)
-        self.frame_seconds = 0.0
-        self.frames = 0
-        k0 = 0
-        if self.resume is not None:
-            k0 = self._restore(self.resume[1], self.resume[2])
-        self._open_probe_files(resumed=self.resume is not None)
-        checkpoint_every = 0
-        if self.checkpoint_interval > 0:  # at probe records, where the sensors' windows are empty
-            checkpoint_every = probe_every * max(1, int(round(self.checkpoint_interval / sim.dt / probe_every)))
-        movie = renderer = preview = None
-        self.bar = bar = None
-        t_start = time.perf_counter()
-        compile_s = 0.0
-        t_loop = None
+        self.timing = _Timing()
+        self._windowed = self._averages()
+        k0 = self._restore(self.resume[1], self.resume[2]) if self.resume is not None else 0
+        self.probe_table = ProbeTable(
+            sim,
+            self.probes,
+            self.out_dirs,
+            self._probe_every(),
+            n_steps,
+            self.guards,
+            rows=self._resumed.get("probe_rows"),
+        )
+        self.probe_table.record, self.probe_table.poll = self.record_probes, self.poll
+        self.outputs = [self.probe_table]
         error = None
-        from .preview import PreviewQuit
-
-        restore = self._defer_sigint()
+        restore_sigint = self._defer_sigint()
         try:
-            if self.movie_path or self.preview:
-                from .render import FrameRenderer
-
-                pos0 = sim.pos0[sim.case0 == 0]
-                renderer = FrameRenderer(
-                    pos0.min(axis=0) - sim.D,
-                    pos0.max(axis=0) + sim.D,
-                    resolution=self.resolution,
-                    color=self.color,
-                    dim=sim.dim,
-                    spacing=sim.D,
-                )
-            if self.movie_path:
-                from .movie import MovieWriter
-
-                movie = MovieWriter(self.movie_path, fps=self.fps)
-                movie.__enter__()
-            if self.preview:
-                from .preview import Preview
-
-                preview = (
-                    self.preview
-                    if isinstance(self.preview, Preview)
-                    else Preview(renderer.width, renderer.height, say=self._say)
-                )
-            warnings, errors = start_check(sim)
-            for w in warnings:
-                self.guards.warn("start", w)
-            if errors:
-                raise GuardStop(errors[0])
+            self._add_outputs(n_steps)
+            self._start_check()
             if k0 == 0:
-                self.record_probes()
-                self._frame(renderer, movie, preview)
-                self._snapshots(0)
-            compile_s = time.perf_counter() - t_start
+                for out in self.outputs:
+                    out.start()
+            self.timing.set_up_done()
             if self.progress:
-                self.bar = bar = _Progress(n_steps, sim.dt)
-                bar.restart(k0)
+                self.bar = Progress(sim, n_steps)
+                self.bar.restart(k0)
+                self.outputs.append(self.bar)
             for k in range(k0 + 1, n_steps + 1):
-                t0 = time.perf_counter()
-                sim.step()
-                if k == k0 + 1:
-                    compile_s += time.perf_counter() - t0
-                    t_loop = time.perf_counter()
-                    self._cpu_loop = time.process_time()  # the process's CPU time: less disturbed by other jobs
-                    if bar:
-                        bar.restart(k)
-                self.iterations.append(sim.last_iterations)
-                self.residuals.append(sim.last_residual)
-                self._check()
-                self._sample_windows(k, probe_every, frame_every, n_steps)
-                if k % probe_every == 0 or k == n_steps:
-                    self.guards.lost_check(sim.lost())
-                    self.record_probes()
-                    if self.poll is not None:
-                        self.poll(sim)
-                if k % frame_every == 0:
-                    self._frame(renderer, movie, preview)
-                    self._snapshots(k // frame_every)
-                if checkpoint_every and k % checkpoint_every == 0 and k < n_steps:
-                    self.write_checkpoint(t_start, t_loop, compile_s)
-                if bar:
-                    bar.update(k, sim.t)
+                self._step(k, first=k == k0 + 1)
+                for out in self.outputs:
+                    if out.due(k):
+                        out.write(k)
                 if self._interrupted:
                     raise KeyboardInterrupt
             self.status = "completed"
-            if self.checkpoint_interval >= 0:  # the end too: a run that ended too early can go on
-                self._final_checkpoint(t_start, t_loop, compile_s)
-        except (SimulationError, GuardStop) as e:
-            self.status, self.message = "failed", str(e)
-            if self.checkpoint_interval >= 0:
-                self._final_checkpoint(t_start, t_loop, compile_s)
-        except PreviewQuit:
-            self.status, self.message = "stopped", f"quit from the preview window at t = {sim.t:.4g} s"
-        except KeyboardInterrupt:
-            self.status, self.message = "interrupted", "stopped by the user (Ctrl-C)"
-            if self.checkpoint_interval >= 0:
-                self._final_checkpoint(t_start, t_loop, compile_s)
-        except Exception as e:  # a bug: record it in the summary, then let it propagate
-            self.status, self.message = "error", f"{type(e).__name__}: {e}"
-            error = e
+            self._final_checkpoint()  # a run that ended too early can go on
+        except (Exception, KeyboardInterrupt) as e:
+            error = self._ended_by(e)
         finally:
-            t_end = time.perf_counter()
-            cpu_s = (time.process_time() - self._cpu_loop) if t_loop else 0.0
-            restore()
-            if bar:
-                bar.close()
+            self.timing.stop()
+            restore_sigint()
+            for out in self.outputs:
+                out.close()
             self.bar = None
-            for f in getattr(self, "_csv_files", []):
-                f.close()
-            if movie:
-                movie.__exit__(None, None, None)
-            if self.vtu_writer is not None:
-                self.vtu_writer.close()
-            if preview is not None:
-                preview.close()
-        loop_s = (t_end - t_loop) if t_loop else 0.0
-        if preview is not None:
-            loop_s = max(loop_s - preview.paused_seconds, 0.0)
-        self.summaries = self._summaries(compile_s, loop_s, n_steps, cpu_s)
+        frames = self._output(Frames)
+        loop_s = max(self.timing.loop_seconds() - (frames.paused_seconds if frames else 0.0), 0.0)
+        self.summaries = self._summaries(self.timing.compile_s, loop_s, n_steps, self.timing.cpu_seconds())
         for c, d in enumerate(self.out_dirs):
             self._finalize(sim.scenes[c], self.summaries[c], os.path.join(d, "probes.csv"), self.probes[c])
             write_json_atomic(os.path.join(d, "summary.json"), self.summaries[c])
@@ -291,41 +228,146 @@ class Runner:
             raise error
         return self.summaries
 
-    vtu_writer = None
     _interrupted = False
 
+    def _probe_every(self):
+        return max(1, int(round(float(self.sim.p.probe_interval) / self.sim.dt)))
+
+    def _frame_every(self):
+        return max(1, int(round(self.frame_interval / self.sim.dt)))
+
+    def _averages(self):
+        """The sensors with a time window, and the pressure average of the frames (``pressure_average``)."""
+        sim, frame_every = self.sim, self._frame_every()
+        windowed = []
+        for plist in self.probes:
+            for pr in plist:
+                steps = pr.steps_before_record(sim.dt) if hasattr(pr, "steps_before_record") else 0
+                if steps > 0:
+                    pr.window_steps = steps
+                    windowed.append(pr)
+        k_avg = int(sim.p.get("pressure_average", 0) or 0)
+        drawn = self.movie_path or self.preview or self.vtu_every or self.npz_every
+        self.pressure_average = PressureAverage(sim, min(k_avg, frame_every)) if k_avg > 0 and drawn else None
+        return windowed
+
+    def _add_outputs(self, n_steps):
+        """The outputs after probes.csv, in the order the loop writes them (each appended as it is
+        made, so that whatever was opened is closed however the set-up ends)."""
+        sim, probe_every, frame_every = self.sim, self._probe_every(), self._frame_every()
+        outs = self.outputs
+        outs.insert(0, GuardCheck(self.guards))
+        outs.insert(1, SensorWindows(self._windowed, probe_every, n_steps))
+        if self.pressure_average is not None:
+            outs.insert(2, PressureSamples(self.pressure_average, frame_every))
+        fields = FrameFields(sim, frame_every, self.pressure_average)
+        if self.movie_path or self.preview:
+            outs.append(
+                Frames(
+                    sim,
+                    fields,
+                    frame_every,
+                    movie_path=self.movie_path,
+                    fps=self.fps,
+                    resolution=self.resolution,
+                    color=self.color,
+                    preview=self.preview,
+                    say=self._say,
+                    frames=self._resumed.get("frames", 0),
+                )
+            )
+        if self.vtu_every or self.npz_every:
+            outs.append(
+                Snapshots(
+                    sim,
+                    fields,
+                    self.out_dirs[0],
+                    frame_every,
+                    self.vtu_every,
+                    self.npz_every,
+                    vtu_entries=self._resumed.get("vtu_entries"),
+                )
+            )
+        outs.append(fields)
+        if self.checkpoint_interval > 0:  # at probe records, where the sensors' windows are empty
+            every = probe_every * max(1, int(round(self.checkpoint_interval / sim.dt / probe_every)))
+            outs.append(Checkpoints(every, n_steps, self.write_checkpoint))
+
+    def _start_check(self):
+        warnings, errors = start_check(self.sim)
+        for w in warnings:
+            self.guards.warn("start", w)
+        if errors:
+            raise GuardStop(errors[0])
+
+    def _step(self, k, first=False):
+        """One time step and its solver record; the first one compiles the kernels (timed apart)."""
+        t0 = time.perf_counter()
+        self.sim.step()
+        if first:
+            self.timing.first_step_done(time.perf_counter() - t0)
+            if self.bar:
+                self.bar.restart(k)
+        self.iterations.append(self.sim.last_iterations)
+        self.residuals.append(self.sim.last_residual)
+
+    def _ended_by(self, e):
+        """Status and message of a run that an exception ended, and its final checkpoint where it can
+        go on; returns the exception to raise again (a bug's), else None."""
+        ending = next(((status, goes_on) for kinds, status, goes_on in _ENDINGS if isinstance(e, kinds)), None)
+        if ending is None:
+            self.status, self.message = "error", f"{type(e).__name__}: {e}"
+            return e
+        status, goes_on = ending
+        self.status = status
+        self.message = {
+            "stopped": f"quit from the preview window at t = {self.sim.t:.4g} s",
+            "interrupted": "stopped by the user (Ctrl-C)",
+        }.get(status, str(e))
+        if goes_on:
+            self._final_checkpoint()
+        return None
+
     # ---------------------------------------------------------------- checkpoints
-    def _runner_meta(self, t_start, t_loop, compile_s):
-        now = time.perf_counter()
-        loop_s = (now - t_loop) if t_loop else 0.0
-        e = self._earlier
+    def _runner_meta(self):
+        t, e = self.timing, self._earlier
+        snapshots = self._output(Snapshots)
         return dict(
             cases=[getattr(s, "source", None) for s in self.sim.scenes],
             case_dirs=[os.path.abspath(d) for d in self.out_dirs],
             code=code_version(),
-            probe_rows=[os.path.getsize(f.name) if f.closed else f.tell() for f in self._csv_files],
+            probe_rows=self.probe_table.rows(),
             frames=self.frames,
             movie=os.path.abspath(self.movie_path) if self.movie_path else None,
-            vtu_entries=self.vtu_writer.entries if self.vtu_writer is not None else [],
+            vtu_entries=snapshots.vtu_entries() if snapshots is not None else [],
             guards=self.guards.state(),
+            outputs=self.output_options(),
             timings=dict(
-                compile_seconds=e["compile_seconds"] + compile_s,
-                run_seconds=e["run_seconds"] + loop_s,
-                run_cpu_seconds=e.get("run_cpu_seconds", 0.0)
-                + ((time.process_time() - self._cpu_loop) if t_loop else 0.0),
+                compile_seconds=e["compile_seconds"] + t.compile_s,
+                run_seconds=e["run_seconds"] + t.loop_seconds(),
+                run_cpu_seconds=e.get("run_cpu_seconds", 0.0) + t.cpu_seconds(),
                 steps_timed=e["steps_timed"] + max(len(self.iterations) - e.get("steps_before", 0) - 1, 0),
                 frame_seconds=e["frame_seconds"] + self.frame_seconds,
                 restarts=e["restarts"],
             ),
         )
 
-    def write_checkpoint(self, t_start=None, t_loop=None, compile_s=0.0):
+    def output_options(self):
+        """The run's output options, in the command line's names (a restart takes them up: cli.py)."""
+        return dict(
+            fps=self.fps,
+            frame_interval=self.frame_interval,
+            resolution=list(self.resolution) if self.resolution else None,
+            color=self.color,
+            vtu=self.vtu_every,
+            npz=self.npz_every,
+            checkpoint_interval=self.checkpoint_interval if self.checkpoint_interval >= 0 else None,
+        )
+
+    def write_checkpoint(self):
         """Write a checkpoint of the run now (``checkpoint.write``) into the first case's folder."""
         from . import checkpoint
 
-        for f in self._csv_files:
-            if not f.closed:
-                f.flush()
         extra = dict(
             iterations=np.array(self.iterations).reshape(-1, self.sim.n_cases),
             residuals=np.array(self.residuals).reshape(-1, self.sim.n_cases),
@@ -337,16 +379,16 @@ class Runner:
             extra.update(
                 pa_total=self.pressure_average.total.to_numpy(), pa_count=np.array(self.pressure_average.count)
             )
-        path = checkpoint.write(self.out_dirs[0], self.sim, self._runner_meta(t_start, t_loop, compile_s), extra)
+        path = checkpoint.write(self.out_dirs[0], self.sim, self._runner_meta(), extra)
         self.checkpoints.append(path)
         return path
 
-    def _final_checkpoint(self, t_start, t_loop, compile_s):
-        """Ctrl-C or a guard stop: the state at the stop (the run can be looked at or gone on with)."""
-        if t_loop is None or not self.sim.steps:
+    def _final_checkpoint(self):
+        """The state where the run ended or stopped (the run can be looked at or gone on with)."""
+        if self.checkpoint_interval < 0 or self.timing.t_loop is None or not self.sim.steps:
             return
         try:
-            self.write_checkpoint(t_start, t_loop, compile_s)
+            self.write_checkpoint()
         except OSError as e:  # never hide the reason the run stopped behind a failed write
             self._say_err(f"warning: the final checkpoint could not be written ({e})")
 
@@ -355,15 +397,11 @@ class Runner:
         self.iterations = [row for row in arrays["iterations"]]
         self.residuals = [row for row in arrays["residuals"]]
         self.guards.restore(meta["guards"])
-        self.frames = int(meta["frames"])
         tm = meta["timings"]
         self._earlier = dict(tm, restarts=int(tm.get("restarts", 0)) + 1, steps_before=len(self.iterations))
-        self._probe_rows = meta["probe_rows"]
-        if meta.get("vtu_entries") and self.vtu_every:
-            from .export import VTUSeriesWriter
-
-            self.vtu_writer = VTUSeriesWriter(os.path.join(self.out_dirs[0], "vtu"), self.sim.scenes[0].name)
-            self.vtu_writer.entries = [tuple(e) for e in meta["vtu_entries"]]
+        self._resumed = dict(
+            frames=int(meta["frames"]), probe_rows=meta["probe_rows"], vtu_entries=meta.get("vtu_entries")
+        )
         if "wb_history" in arrays:
             plist = [pr for probes in self.probes for pr in probes if hasattr(pr, "bands")]
             if plist:
@@ -375,16 +413,6 @@ class Runner:
             self.pressure_average.count = int(arrays["pa_count"])
             self.pressure_average._order = self.sim.order
         return int(meta["steps"])
-
-    def _sample_windows(self, k, probe_every, frame_every, n_steps):
-        """Time windows: a sensor with a window samples each of the steps of its window before a record;
-        with ``pressure_average`` = K the pressure of the K steps before each frame is summed."""
-        to_record = min(-k % probe_every, n_steps - k)
-        for pr in self._windowed:  # only the steps a record's window reaches back over
-            if pr.window_steps > probe_every or to_record < pr.window_steps:
-                pr.sample()
-        if self.pressure_average is not None and -k % frame_every < self.pressure_average.steps:
-            self.pressure_average.add()
 
     def _defer_sigint(self):
         """Ctrl-C during the loop ends it after the current step (never inside a movie or file
@@ -425,61 +453,6 @@ class Runner:
                 fin(summary, table)
         except Exception as e:  # noqa: BLE001 - a scene's analysis may raise anything
             summary["finalize_error"] = f"{type(e).__name__}: {e}"
-
-    def _frame(self, renderer, movie, preview=None):
-        if movie is None and preview is None:
-            return
-        t0 = time.perf_counter()
-        sim = self.sim
-        pos = sim.positions(case=0)
-        v = sim.velocities(case=0)
-        img = renderer.render(
-            pos, sim.kinds(case=0), {"pressure": self._frame_pressure(), "speed": np.linalg.norm(v, axis=1)}, sim.t
-        )
-        if movie is not None:
-            movie.add(img)
-            self.frames += 1
-        self.frame_seconds += time.perf_counter() - t0
-        if preview is not None:
-            preview.show(img, sim.t)
-
-    _frame_p = None
-
-    def _frame_pressure(self):
-        """Case 0's pressure for this frame and its snapshots: the mean of the last K steps with
-        ``pressure_average`` = K (read once a frame, shared by the movie and the snapshots)."""
-        if self.pressure_average is None:
-            return self.sim.pressures(case=0)
-        if self._frame_p is None or self._frame_p[0] != self.sim.steps:
-            self._frame_p = (self.sim.steps, self.pressure_average.read(case=0))
-        return self._frame_p[1]
-
-    def _snapshots(self, index):
-        if not (self.vtu_every or self.npz_every):
-            return
-        sim = self.sim
-        fields = dict(
-            position=sim.positions(case=0),
-            velocity=sim.velocities(case=0),
-            pressure=self._frame_pressure(),
-            number_density=sim.number_density(case=0),
-            type=sim.kinds(case=0),
-            free_surface=sim.free_surface(case=0),
-        )
-        d = self.out_dirs[0]
-        if self.vtu_every and index % self.vtu_every == 0:
-            from .export import VTUSeriesWriter
-
-            if self.vtu_writer is None:
-                self.vtu_writer = VTUSeriesWriter(os.path.join(d, "vtu"), sim.scenes[0].name)
-            self.vtu_writer.write(sim.t, fields.pop("position"), fields) if False else self.vtu_writer.write(
-                sim.t, fields["position"], {k: v for k, v in fields.items() if k != "position"}
-            )
-        if self.npz_every and index % self.npz_every == 0:
-            from .export import write_npz
-
-            os.makedirs(os.path.join(d, "npz"), exist_ok=True)
-            write_npz(os.path.join(d, "npz", f"{sim.scenes[0].name}_{index:05d}.npz"), sim.t, **fields)
 
     def _summaries(self, compile_s, loop_s, n_steps, cpu_s=0.0):
         sim = self.sim
@@ -538,49 +511,3 @@ class Runner:
             summary.update(s.info)
             out.append(summary)
         return out
-
-
-class _Progress:
-    """tqdm bar on a terminal; a few plain lines otherwise."""
-
-    def __init__(self, n_steps, dt, tty=None):
-        self.n, self.dt = n_steps, dt
-        self.tty = sys.stderr.isatty() if tty is None else tty
-        self.t0 = time.perf_counter()
-        self.k0 = 0
-        self.next_line = 0.1
-        if self.tty:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=n_steps, unit="step", file=sys.stderr, dynamic_ncols=True)
-
-    def restart(self, k):
-        """Rates from step k on (the first step compiles the kernels)."""
-        self.t0, self.k0 = time.perf_counter(), k
-        if self.tty:
-            self.bar.reset(total=self.n)
-            self.bar.update(k)
-
-    def write(self, line):
-        from tqdm import tqdm
-
-        tqdm.write(line, file=sys.stderr)
-
-    def update(self, k, t):
-        if self.tty:
-            self.bar.n = k
-            if k % 20 == 0 or k == self.n:
-                self.bar.set_postfix_str(f"t={t:.3f}s", refresh=False)
-                self.bar.refresh()
-        elif k >= self.next_line * self.n:
-            el = time.perf_counter() - self.t0
-            rate = (k - self.k0) / el if el > 0 else 0
-            eta = (self.n - k) / rate if rate > 0 else 0
-            print(
-                f"  t = {t:.3f} s  step {k}/{self.n}  {rate:.0f} steps/s  ETA {eta:.0f} s", file=sys.stderr, flush=True
-            )
-            self.next_line += 0.1
-
-    def close(self):
-        if self.tty:
-            self.bar.close()
