@@ -34,7 +34,7 @@ def parser():
     ap.add_argument("--list", action="store_true", help="list the bundled scenes and exit")
     ap.add_argument(
         "--checkpoint-interval",
-        default="auto",
+        default=None,
         metavar="S|auto|0",
         help="simulated seconds between checkpoints in <out-dir>/checkpoint (auto, the default: a tenth of "
         "the run when it is expected to take over 5 minutes; with auto or S, one at the end or wherever the "
@@ -44,7 +44,8 @@ def parser():
         "--restart",
         default=None,
         metavar="OUT_DIR",
-        help="go on with the run of OUT_DIR from its newest checkpoint (--set end_time=... to run longer)",
+        help="go on with the run of OUT_DIR from its newest checkpoint, with its outputs (snapshots, movie, "
+        "frame interval, ...) unless given again (--set end_time=... to run longer)",
     )
     ap.add_argument("--arch", default="cpu", help="cpu | cuda | vulkan | gpu (default cpu)")
     ap.add_argument("--precision", default=None, help="f32 | f64 (default f64 on cpu, f32 on GPUs)")
@@ -65,7 +66,7 @@ def parser():
     ap.add_argument("--out-dir", default=None, help="output folder (default out/<scene name>/)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     ap.add_argument("--movie", default=None, help="movie file (.mp4 or .gif; default <out-dir>/<scene>.mp4), or 'none'")
-    ap.add_argument("--fps", type=int, default=30, help="movie frames per second (default 30)")
+    ap.add_argument("--fps", type=int, default=None, help="movie frames per second (default 30)")
     ap.add_argument(
         "--frame-interval",
         type=float,
@@ -75,8 +76,8 @@ def parser():
     ap.add_argument("--resolution", default=None, help="movie size WxH (default 640 wide, tank aspect)")
     ap.add_argument(
         "--color",
-        default="pressure",
         choices=("pressure", "speed", "type"),
+        default=None,
         help="field that colours the fluid (default pressure)",
     )
     ap.add_argument(
@@ -84,7 +85,7 @@ def parser():
         type=int,
         nargs="?",
         const=1,
-        default=0,
+        default=None,
         metavar="K",
         help="write VTU + .pvd particle data every K frames",
     )
@@ -93,7 +94,7 @@ def parser():
         type=int,
         nargs="?",
         const=1,
-        default=0,
+        default=None,
         metavar="K",
         help="write a compressed .npz snapshot every K frames",
     )
@@ -161,6 +162,36 @@ def _next_part(movie):
     return f"{base}_part{n}{ext}"
 
 
+#: the output options of the command line and their defaults; a restart takes those not given from
+#: its run (the checkpoint's "outputs", written by the Runner)
+OUTPUT_DEFAULTS = dict(
+    fps=30, frame_interval=None, resolution=None, color="pressure", vtu=0, npz=0, checkpoint_interval="auto"
+)
+
+
+def _restart_outputs(args, meta, scene):
+    """Fill the output options a restart was not given from the run's checkpoint; returns those that
+    differ from the defaults, as options (for the log)."""
+    run = meta.get("outputs") or {}
+    taken = []
+    for name, default in OUTPUT_DEFAULTS.items():
+        value = run.get(name)
+        if getattr(args, name) is not None or value is None:
+            continue
+        if name == "resolution":
+            value = "x".join(str(int(v)) for v in value)
+        elif name == "checkpoint_interval":  # 0: only the final one, as auto gives for a short run
+            value = f"{float(value):g}" if float(value) > 0 else None
+        elif name == "frame_interval" and float(value) == float(scene.p.frame_interval):
+            value = None  # the scene's own: nothing to say
+        if value is None:
+            continue
+        setattr(args, name, value)
+        if value != default:
+            taken.append(f"--{name.replace('_', '-')} {value}")
+    return taken
+
+
 def _warn(line):
     print(line, file=sys.stderr)
 
@@ -222,15 +253,15 @@ def _main(argv):
     if args.scene is None and args.restart is None:
         return bad("give a scene: a scene .py file or a bundled scene's name (python -m taichi_mps --list)")
     try:
-        interval = _parse_interval(args.checkpoint_interval)
+        interval = _parse_interval(args.checkpoint_interval or "auto")
     except _BadInput as e:
         return bad(str(e))
 
-    if args.fps < 1:
+    if args.fps is not None and args.fps < 1:
         return bad(f"--fps {args.fps}: use a whole number of frames per second >= 1")
     if args.frame_interval is not None and not args.frame_interval > 0:
         return bad(f"--frame-interval {args.frame_interval}: use a positive number of simulated seconds")
-    if args.vtu < 0 or args.npz < 0:
+    if (args.vtu or 0) < 0 or (args.npz or 0) < 0:
         return bad("--vtu K / --npz K: K is a number of frames >= 1")
     if args.precision not in (None, "f32", "f64"):
         return bad(f"--precision {args.precision}: use f32 or f64")
@@ -256,6 +287,7 @@ def _main(argv):
                 "is still written) or on a display, e.g. under xvfb-run"
             )
     resumed = None
+    taken = []
     try:
         if args.restart is not None:
             if args.preset or args.precision:
@@ -269,6 +301,7 @@ def _main(argv):
             if args.out_dir and os.path.abspath(args.out_dir) != os.path.abspath(args.restart):
                 return bad("--restart writes into the run's own folder: leave out --out-dir")
             args.out_dir = args.restart
+            taken = _restart_outputs(args, resumed[1], scene)
         else:
             if args.preset:
                 from .presets import apply_preset
@@ -281,9 +314,16 @@ def _main(argv):
     except BackendError as e:
         return bad(str(e))
 
+    for name, default in OUTPUT_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
+    resolution = _parse_resolution(args.resolution)
+    interval = _parse_interval(args.checkpoint_interval)
     out_dir = args.out_dir or os.path.join("out", scene.name)
     if args.movie is None and resumed is not None:
         movie = _next_part(resumed[1].get("movie"))
+        if movie:
+            taken.append(f"--movie {movie}")
     elif args.movie is None:
         movie = os.path.join(out_dir, scene.name + ".mp4")
     elif args.movie.lower() == "none":
@@ -324,6 +364,8 @@ def _main(argv):
             + (f"; a checkpoint every {interval:g} s" if interval else ""),
             flush=True,
         )
+        if taken:
+            print("restart: the run's outputs go on: " + " ".join(taken), flush=True)
     runner = Runner(
         sim,
         out_dir,

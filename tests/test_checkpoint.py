@@ -63,6 +63,7 @@ def test_dam_break_restarted_is_bit_identical(tmp_path):
     sa = json.load(open(os.path.join(a[0], "summary.json")))
     assert s["restarts"] == 1 and s["steps"] == sa["steps"] == 120
     assert s["solver_iterations_mean"] == sa["solver_iterations_mean"]
+    assert (s["volume_start"], s["volume_end"]) == (sa["volume_start"], sa["volume_end"])  # kept over the restart
     assert len(os.listdir(os.path.join(b[0], "checkpoint"))) == checkpoint.KEEP  # the newest two
 
 
@@ -100,6 +101,36 @@ def test_restart_command_goes_on_with_probes_movie_and_summary(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "may change only" in err[0]
     assert cli.main(["--restart", out, "dam_break", "--quiet"]) == 2
+
+
+def test_a_restart_without_output_options_writes_the_same_snapshot_series(tmp_path, capsys):
+    """issue 26: the restart takes the run's outputs (here npz, vtu, the frame interval) from its
+    checkpoint: the series is the uninterrupted run's, file for file."""
+    straight, stopped = str(tmp_path / "straight"), str(tmp_path / "stopped")
+    opts = ["dam_break", "--quiet", "--set", "D=0.03", "--movie", "none", "--npz", "1", "--vtu", "2"]
+    opts += ["--frame-interval", "0.03"]
+    assert cli.main([*opts, "--set", "end_time=0.12", "--out-dir", straight]) == 0
+    assert cli.main([*opts, "--set", "end_time=0.06", "--out-dir", stopped]) == 0
+    capsys.readouterr()
+    assert cli.main(["--restart", stopped, "--set", "end_time=0.12"]) == 0
+    log = capsys.readouterr().out
+    assert "restart: the run's outputs go on:" in log and "--npz 1" in log and "--frame-interval 0.03" in log
+    for kind in ("npz", "vtu"):
+        names = sorted(os.listdir(os.path.join(straight, kind)))
+        assert names == sorted(os.listdir(os.path.join(stopped, kind))) and len(names) > 3, kind
+    for name in sorted(os.listdir(os.path.join(straight, "npz"))):  # t = 0, 0.03, ..., 0.12
+        with np.load(os.path.join(straight, "npz", name)) as a, np.load(os.path.join(stopped, "npz", name)) as b:
+            assert sorted(a.files) == sorted(b.files)
+            for k in a.files:
+                np.testing.assert_array_equal(a[k], b[k])
+    for name in os.listdir(os.path.join(straight, "vtu")):  # the .vtu files and the .pvd index
+        assert (
+            open(os.path.join(straight, "vtu", name), "rb").read()
+            == open(os.path.join(stopped, "vtu", name), "rb").read()
+        ), name
+    # an option given again wins over the run's
+    assert cli.main(["--restart", stopped, "--set", "end_time=0.15", "--npz", "0", "--quiet"]) == 0
+    assert sorted(os.listdir(os.path.join(stopped, "npz"))) == sorted(os.listdir(os.path.join(straight, "npz")))
 
 
 def test_a_damaged_newest_checkpoint_is_passed_over_and_none_usable_is_refused(tmp_path, capsys):

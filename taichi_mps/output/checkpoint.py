@@ -5,8 +5,9 @@ A checkpoint (``<out_dir>/checkpoint/step_NNNNNNNNN.npz``) holds the particle st
 the neighbour lists the next step's viscosity reads (built at the previous step's predicted positions:
 rebuilding them at the corrected positions would order some sums differently), the memory order, the
 time and step, and the Runner's state (solver records, guard state, probe rows written, frames, the
-snapshot series, timings) with the scene's name or file and its parameter overrides, the backend, the
-precision and the code version. Each file is written to a temporary name, flushed and renamed, and the
+snapshot series, the output options a restart takes up, the volume measure at the start, timings)
+with the scene's name or file and its parameter overrides, the backend, the precision and the code
+version. Each file is written to a temporary name, flushed and renamed, and the
 two newest are kept: a process killed during a write leaves the previous checkpoint valid.
 
 Restarting (``python -m taichi_mps --restart OUT_DIR``, or :func:`resume`) rebuilds the scene, restores

@@ -5,7 +5,7 @@ Every output answers ``due(k)`` (is step k one of its steps?), ``write(k)`` (wri
 (finish its files: also after an error, a guard stop or Ctrl-C). The Runner steps the Simulation
 and then writes each output that is due, in the order of its list: guards, sensor windows, the
 pressure average, probes.csv, frames (movie and preview), snapshots (VTU/NPZ), the frame's pressure
-read, checkpoints, progress.
+read, the volume measure (volume.py), checkpoints, progress.
 """
 
 import csv

@@ -40,6 +40,7 @@ from .preview import PreviewQuit
 from .probes import ProbeKernels
 from .progress import Progress
 from .provenance import code_version
+from .volume import VolumeMeasure
 
 
 class _Timing:
@@ -132,6 +133,7 @@ class Runner:
         self.outputs = []  # what the loop writes when due (outputs.py), in order
         self.pressure_average = None
         self.timing = _Timing()
+        self.volume = VolumeMeasure(sim)  # the interior fluid's mean n*/n⁰ at the first and last step
         self._earlier = dict(compile_seconds=0.0, run_seconds=0.0, steps_timed=0, frame_seconds=0.0, restarts=0)
         self._resumed = {}  # frames and the VTU series of the run a restart goes on with
 
@@ -187,7 +189,10 @@ class Runner:
             rows=self._resumed.get("probe_rows"),
         )
         self.probe_table.record, self.probe_table.poll = self.record_probes, self.poll
-        self.outputs = [self.probe_table]
+        self.outputs = [GuardCheck(self.guards), SensorWindows(self._windowed, self._probe_every(), n_steps)]
+        if self.pressure_average is not None:
+            self.outputs.append(PressureSamples(self.pressure_average, self._frame_every()))
+        self.outputs.append(self.probe_table)
         error = None
         restore_sigint = self._defer_sigint()
         try:
@@ -218,6 +223,7 @@ class Runner:
             for out in self.outputs:
                 out.close()
             self.bar = None
+        self.volume_at_end = self.volume.measure() if sim.steps else None
         frames = self._output(Frames)
         loop_s = max(self.timing.loop_seconds() - (frames.paused_seconds if frames else 0.0), 0.0)
         self.summaries = self._summaries(self.timing.compile_s, loop_s, n_steps, self.timing.cpu_seconds())
@@ -253,13 +259,10 @@ class Runner:
 
     def _add_outputs(self, n_steps):
         """The outputs after probes.csv, in the order the loop writes them (each appended as it is
-        made, so that whatever was opened is closed however the set-up ends)."""
+        made, so that whatever was opened is closed however the set-up ends): frames, snapshots, the
+        frame's pressure read, the volume at the first step, checkpoints."""
         sim, probe_every, frame_every = self.sim, self._probe_every(), self._frame_every()
         outs = self.outputs
-        outs.insert(0, GuardCheck(self.guards))
-        outs.insert(1, SensorWindows(self._windowed, probe_every, n_steps))
-        if self.pressure_average is not None:
-            outs.insert(2, PressureSamples(self.pressure_average, frame_every))
         fields = FrameFields(sim, frame_every, self.pressure_average)
         if self.movie_path or self.preview:
             outs.append(
@@ -289,6 +292,7 @@ class Runner:
                 )
             )
         outs.append(fields)
+        outs.append(self.volume)
         if self.checkpoint_interval > 0:  # at probe records, where the sensors' windows are empty
             every = probe_every * max(1, int(round(self.checkpoint_interval / sim.dt / probe_every)))
             outs.append(Checkpoints(every, n_steps, self.write_checkpoint))
@@ -342,6 +346,7 @@ class Runner:
             vtu_entries=snapshots.vtu_entries() if snapshots is not None else [],
             guards=self.guards.state(),
             outputs=self.output_options(),
+            volume_start=self.volume.at_start,
             timings=dict(
                 compile_seconds=e["compile_seconds"] + t.compile_s,
                 run_seconds=e["run_seconds"] + t.loop_seconds(),
@@ -399,6 +404,8 @@ class Runner:
         self.guards.restore(meta["guards"])
         tm = meta["timings"]
         self._earlier = dict(tm, restarts=int(tm.get("restarts", 0)) + 1, steps_before=len(self.iterations))
+        if meta.get("volume_start") is not None:
+            self.volume.at_start = np.asarray(meta["volume_start"], float)
         self._resumed = dict(
             frames=int(meta["frames"]), probe_rows=meta["probe_rows"], vtu_entries=meta.get("vtu_entries")
         )
@@ -502,6 +509,7 @@ class Runner:
                 "overflows": sim.overflows(),
                 "n0": sim.n0,
                 "lambda": sim.lam,
+                **self.volume.summary(self.volume_at_end, c),
                 "frames": self.frames if c == 0 else 0,
                 "frame_seconds": round(frame_s, 4) if c == 0 else 0.0,
                 "restarts": int(e["restarts"]),
