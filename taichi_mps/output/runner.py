@@ -171,41 +171,16 @@ class Runner:
 
     # ---------------------------------------------------------------- the loop
     def run(self, end_time=None):
+        """Run every case to ``end_time`` (default: the scenes' own); returns the summaries."""
         sim = self.sim
         end_time = float(end_time if end_time is not None else max(float(s.p.end_time) for s in sim.scenes))
         n_steps = int(round(end_time / sim.dt))
-        for d in self.out_dirs:
-            os.makedirs(d, exist_ok=True)
-        self.timing = _Timing()
-        self._windowed = self._averages()
-        k0 = self._restore(self.resume[1], self.resume[2]) if self.resume is not None else 0
-        self.probe_table = ProbeTable(
-            sim,
-            self.probes,
-            self.out_dirs,
-            self._probe_every(),
-            n_steps,
-            self.guards,
-            rows=self._resumed.get("probe_rows"),
-        )
-        self.probe_table.record, self.probe_table.poll = self.record_probes, self.poll
-        self.outputs = [GuardCheck(self.guards), SensorWindows(self._windowed, self._probe_every(), n_steps)]
-        if self.pressure_average is not None:
-            self.outputs.append(PressureSamples(self.pressure_average, self._frame_every()))
-        self.outputs.append(self.probe_table)
+        k0 = self._set_up(n_steps)
         error = None
         restore_sigint = self._defer_sigint()
         try:
             self._add_outputs(n_steps)
-            self._start_check()
-            if k0 == 0:
-                for out in self.outputs:
-                    out.start()
-            self.timing.set_up_done()
-            if self.progress:
-                self.bar = Progress(sim, n_steps)
-                self.bar.restart(k0)
-                self.outputs.append(self.bar)
+            self._begin(k0, n_steps)
             for k in range(k0 + 1, n_steps + 1):
                 self._step(k, first=k == k0 + 1)
                 for out in self.outputs:
@@ -223,13 +198,7 @@ class Runner:
             for out in self.outputs:
                 out.close()
             self.bar = None
-        self.volume_at_end = self.volume.measure() if sim.steps else None
-        frames = self._output(Frames)
-        loop_s = max(self.timing.loop_seconds() - (frames.paused_seconds if frames else 0.0), 0.0)
-        self.summaries = self._summaries(self.timing.compile_s, loop_s, n_steps, self.timing.cpu_seconds())
-        for c, d in enumerate(self.out_dirs):
-            self._finalize(sim.scenes[c], self.summaries[c], os.path.join(d, "probes.csv"), self.probes[c])
-            write_json_atomic(os.path.join(d, "summary.json"), self.summaries[c])
+        self._write_summaries(n_steps)
         if error is not None:
             raise error
         return self.summaries
@@ -256,6 +225,25 @@ class Runner:
         drawn = self.movie_path or self.preview or self.vtu_every or self.npz_every
         self.pressure_average = PressureAverage(sim, min(k_avg, frame_every)) if k_avg > 0 and drawn else None
         return windowed
+
+    def _set_up(self, n_steps):
+        """Output folders, the averages, the state of a restarted run, probes.csv and the outputs
+        before it (guards, sensor windows, pressure average); returns the step to go on from."""
+        sim = self.sim
+        for d in self.out_dirs:
+            os.makedirs(d, exist_ok=True)
+        self.timing = _Timing()
+        self._windowed = self._averages()
+        k0 = self._restore(self.resume[1], self.resume[2]) if self.resume is not None else 0
+        self.probe_table = ProbeTable(
+            sim, self.probes, self.out_dirs, self._probe_every(), n_steps, self.guards, self._resumed.get("probe_rows")
+        )
+        self.probe_table.record, self.probe_table.poll = self.record_probes, self.poll
+        self.outputs = [GuardCheck(self.guards), SensorWindows(self._windowed, self._probe_every(), n_steps)]
+        if self.pressure_average is not None:
+            self.outputs.append(PressureSamples(self.pressure_average, self._frame_every()))
+        self.outputs.append(self.probe_table)
+        return k0
 
     def _add_outputs(self, n_steps):
         """The outputs after probes.csv, in the order the loop writes them (each appended as it is
@@ -297,12 +285,32 @@ class Runner:
             every = probe_every * max(1, int(round(self.checkpoint_interval / sim.dt / probe_every)))
             outs.append(Checkpoints(every, n_steps, self.write_checkpoint))
 
-    def _start_check(self):
+    def _begin(self, k0, n_steps):
+        """The checks before the first step, the outputs' records at t = 0 (not on a restart), the
+        progress bar."""
         warnings, errors = start_check(self.sim)
         for w in warnings:
             self.guards.warn("start", w)
         if errors:
             raise GuardStop(errors[0])
+        if k0 == 0:
+            for out in self.outputs:
+                out.start()
+        self.timing.set_up_done()
+        if self.progress:
+            self.bar = Progress(self.sim, n_steps)
+            self.bar.restart(k0)
+            self.outputs.append(self.bar)
+
+    def _write_summaries(self, n_steps):
+        """summary.json of each case, with its probes' and scene's analyses (``_finalize``)."""
+        self.volume_at_end = self.volume.measure() if self.sim.steps else None
+        frames = self._output(Frames)
+        loop_s = max(self.timing.loop_seconds() - (frames.paused_seconds if frames else 0.0), 0.0)
+        self.summaries = self._summaries(self.timing.compile_s, loop_s, n_steps, self.timing.cpu_seconds())
+        for c, d in enumerate(self.out_dirs):
+            self._finalize(self.sim.scenes[c], self.summaries[c], os.path.join(d, "probes.csv"), self.probes[c])
+            write_json_atomic(os.path.join(d, "summary.json"), self.summaries[c])
 
     def _step(self, k, first=False):
         """One time step and its solver record; the first one compiles the kernels (timed apart)."""
