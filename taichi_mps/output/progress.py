@@ -3,8 +3,10 @@
 import sys
 import time
 
+from .outputs import Output
 
-class Progress:
+
+class Progress(Output):
     """One of the Runner's outputs: due after every step, ``write(k)`` moves the bar to step k."""
 
     def __init__(self, sim, n_steps, tty=None):
@@ -30,12 +32,6 @@ class Progress:
         from tqdm import tqdm
 
         tqdm.write(line, file=sys.stderr)
-
-    def start(self):
-        pass
-
-    def due(self, k):
-        return True
 
     def write(self, k):
         self.update(k, self.sim.t)

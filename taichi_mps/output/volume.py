@@ -10,10 +10,11 @@ import numpy as np
 import taichi as ti
 
 from ..core.particles import FLUID
+from .outputs import Output
 
 
 @ti.data_oriented
-class VolumeMeasure:
+class VolumeMeasure(Output):
     """``measure()``: per case, the mean n*/n⁰ of the interior fluid at the last step (NaN where a
     case has none). The sum is of n*/n⁰ − 1, small numbers, so f32 keeps it to its last digits.
 
@@ -45,17 +46,11 @@ class VolumeMeasure:
         count = self.count.to_numpy().astype(float)
         return np.where(count > 0, 1.0 + self.excess.to_numpy().astype(float) / np.maximum(count, 1), np.nan)
 
-    def start(self):
-        pass
-
     def due(self, k):
         return self.at_start is None
 
     def write(self, k):
         self.at_start = self.measure()
-
-    def close(self):
-        pass
 
     def summary(self, at_end, c):
         """summary.json's keys for case ``c``: start, end and their relative drift (None where unknown)."""
