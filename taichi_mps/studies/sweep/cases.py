@@ -14,7 +14,7 @@ import re
 
 from ...core.scene import CHOICES, NUMERICS, SceneError, coerce, load_scene
 from ...core.simulation import BATCH_SHARED as SIMULATION_SHARED  # batched cases agree on these
-from ...output.runner import _json_default
+from ...output.jsonio import json_default
 
 #: the slosh scene's grid when none is given: the study's 17 ratios ω/ω₁ (its Fig. 3)
 DEFAULT_RATIOS = (0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 0.96, 0.97, 0.98, 0.99, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25, 1.3)
@@ -147,7 +147,7 @@ def make_cases(grid, sets, extra=()):
 
 def jsonable(params):
     """The parameters as summary.json stores them (the round trip through JSON)."""
-    return json.loads(json.dumps(dict(params), default=_json_default))
+    return json.loads(json.dumps(dict(params), default=json_default))
 
 
 def build_cases(scene, cases):

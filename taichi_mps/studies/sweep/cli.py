@@ -53,7 +53,7 @@ import time
 from ... import scenes
 from ...core.backend import ARCHS
 from ...core.scene import SceneError, load_scene_module
-from ...output.runner import write_json_atomic
+from ...output.jsonio import write_json_atomic
 from . import results
 from .api import SweepRun
 from .cases import DEFAULT_RATIOS, build_cases, format_value, make_cases, parse_grid, parse_sets, scene_name
