@@ -17,6 +17,7 @@ import sys
 
 import numpy as np
 
+from . import geometry
 from .particles import DUMMY, FLUID, WALL, ParticleSet
 from .weight import hex_spacing
 
@@ -299,6 +300,8 @@ class Scene:
         self.body_force = None  # host callable t -> sequence of dim floats, added to gravity
         self.domain = None  # (lo, hi); particles leaving it are dropped and counted
         self.tank = None  # the inner box (lo, hi) of add_tank: the faces wall probes stand on
+        self.tank_open_top = True
+        self.solids = []  # the solids of add_solid_box, add_wall_polygon, add_mesh (core/geometry.py)
         self.info = {}  # extra values recorded in summary.json
 
     # ----- parameters as attributes -----
@@ -378,6 +381,8 @@ class Scene:
         """Fill the box [lo, hi] with fluid particles; returns their count."""
         self.reserve(np.prod(np.asarray(hi, float) - np.asarray(lo, float)), "fluid")
         pts = self.lattice(lo, hi)
+        if self.solids:  # clipped against the solids (the tank's walls stay an error: validate)
+            pts = self._clip_fluid(pts, f"fluid box {list(lo)}-{list(hi)}", tank=False)
         self.particles.add(pts, FLUID, velocity)
         return len(pts)
 
@@ -392,6 +397,7 @@ class Scene:
         lo = np.asarray(lo, float)
         hi = np.asarray(hi, float)
         self.tank = (lo.copy(), hi.copy())
+        self.tank_open_top = bool(open_top)
         top = hi.copy()
         outer = np.prod(hi - lo + 2 * layers * self.lattice_step()) - np.prod(hi - lo)
         self.reserve(outer, "tank walls")
@@ -415,7 +421,152 @@ class Scene:
         dummy = layer > wall_layers
         self.particles.add(pts[wall], WALL)
         self.particles.add(pts[dummy], DUMMY)
+        if self.solids:  # where solids added before meet the walls: no duplicates, buried walls dummy
+            self._place_solids(*self._solid_bounds(self.solids))
         return int(wall.sum()), int(dummy.sum())
+
+    # ----- solids and fluid of any shape (core/geometry.py) -----
+    def add_solid_box(self, lo, hi):
+        """An obstacle filling the box [lo, hi] (inside or touching the tank): wall particles in its
+        surface layer, dummy particles below it as deep as the influence radius needs; faces on the
+        tank or on another solid are buried (dummy). Returns (walls, dummies) added."""
+        return self._add_solid(lambda: geometry.Box(lo, hi), "solid box")
+
+    def add_wall_polygon(self, points, closed=True):
+        """2D: a wall of any outline (slopes, baffles, a V-bottom), the fluid on the left of the
+        direction of travel: a closed counter-clockwise polygon is a tank, a clockwise one an obstacle;
+        an open polyline a wall whose solid side is on the right. Returns (walls, dummies) added."""
+        if self.dim != 2:
+            raise SceneError("add_wall_polygon is 2D: use add_mesh or add_solid_box in 3D")
+        thickness = self._support_depths()[1]
+        return self._add_solid(lambda: geometry.Polygon(points, closed, thickness), "wall polygon")
+
+    def add_mesh(self, path, fluid_inside=False):
+        """3D: a solid from a closed (watertight) STL/OBJ surface, read with meshio: an obstacle, or
+        with ``fluid_inside`` a tank. Returns (walls, dummies) added."""
+        if self.dim != 3:
+            raise SceneError("add_mesh is 3D: use add_wall_polygon in 2D")
+        return self._add_solid(lambda: geometry.Mesh(os.fspath(path), fluid_inside), f"mesh '{path}'")
+
+    def add_fluid_polygon(self, points, velocity=None):
+        """2D: fill a closed polygon with fluid, clipped against the solids; returns the count."""
+        if self.dim != 2:
+            raise SceneError("add_fluid_polygon is 2D: use add_fluid_region in 3D")
+        try:
+            poly = geometry.check_polyline(points, True, "fluid polygon")
+        except geometry.GeometryError as e:
+            raise SceneError(str(e)) from None
+        inside = lambda x: np.abs(geometry.winding_2d(x, poly)) > 0.5  # noqa: E731
+        return self._add_fluid(
+            inside, poly.min(0), poly.max(0), velocity, "fluid polygon", abs(geometry.signed_area(poly))
+        )
+
+    def add_fluid_region(self, inside, lo, hi, velocity=None):
+        """Fill the lattice sites in the box [lo, hi] where ``inside(points)`` (an (N, d) array of
+        positions -> N booleans) holds with fluid, clipped against the solids; returns the count."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        return self._add_fluid(inside, lo, hi, velocity, "fluid region", float(np.prod(hi - lo)))
+
+    def _support_depths(self):
+        """(wall depth, support depth) from the fluid side (core/geometry.py): a wall layer of one and a
+        half lattice steps, dummies to the largest influence radius beyond it."""
+        step = float(self.lattice_step().max())
+        reach = max(self.re, float(self.p.re_laplacian_over_D) * self.D)
+        return 1.5 * step, 1.5 * step + reach
+
+    def _sites(self, lo, hi):
+        """Lattice sites in [lo, hi]: hex as :meth:`lattice`; square at (i + ½)D from the tank's corner."""
+        if self.lattice_kind == "hex":
+            return self.lattice(lo, hi)
+        D = self.D
+        origin = self.tank[0] if self.tank is not None else np.zeros(self.dim)
+        axes = [
+            o + (np.arange(math.ceil((l - o) / D - 0.5), math.floor((h - o) / D - 0.5) + 1) + 0.5) * D
+            for l, h, o in zip(lo, hi, origin)
+        ]
+        grid = np.meshgrid(*axes, indexing="ij")
+        return np.stack([g.ravel() for g in grid], axis=1)
+
+    def _regions(self):
+        tank = [] if self.tank is None else [geometry.TankRegion(*self.tank, self.tank_open_top)]
+        return list(self.solids) + tank
+
+    @staticmethod
+    def _solid_bounds(solids):
+        bounds = [s.bounds() for s in solids]
+        return np.min([b[0] for b in bounds], axis=0), np.max([b[1] for b in bounds], axis=0)
+
+    def _add_solid(self, make, what):
+        try:
+            solid = make()
+        except geometry.GeometryError as e:
+            raise SceneError(str(e)) from None
+        if np.asarray(solid.bounds()[0]).shape != (self.dim,):
+            raise SceneError(f"{what}: give {self.dim} coordinates per point in this {self.dim}D scene")
+        lo, hi = solid.bounds()
+        self.reserve(np.prod(np.asarray(hi) - lo + 2 * self._support_depths()[1]) - np.prod(np.asarray(hi) - lo), what)
+        solid.what = what
+        self.solids.append(solid)
+        walls, dummies, _ = self._place_solids(lo, hi)
+        if walls == 0 and dummies == 0:
+            self.solids.pop()
+            raise SceneError(
+                f"{what} adds no particles (smaller than the lattice, or inside another solid): make it larger"
+            )
+        return walls, dummies
+
+    def _place_solids(self, lo, hi):
+        """Fill the solids' lattice sites around [lo, hi] and merge them with the particles there."""
+        wall_depth, support = self._support_depths()
+        step = float(self.lattice_step().max())
+        reach = support + step  # particles within this of [lo, hi] may change
+        sites = self._sites(np.asarray(lo) - reach - support - step, np.asarray(hi) + reach + support + step)
+        solid = np.zeros(len(sites), bool)
+        own = np.zeros(len(sites), bool)
+        for region in self._regions():
+            inside = region.inside(sites)
+            solid |= inside
+            if region in self.solids:
+                own |= inside
+
+        def zone(x):
+            return ((x >= np.asarray(lo) - reach) & (x <= np.asarray(hi) + reach)).all(axis=1)
+
+        pos, vel, kind = self.particles.arrays()
+        pos, vel, kind, counts = geometry.merge(
+            pos, vel, kind, sites, solid, own & zone(sites), zone, wall_depth, support, 0.5 * self.D
+        )
+        self.particles.pos, self.particles.vel, self.particles.kind = [pos], [vel], [kind.astype(np.int32)]
+        return counts
+
+    def _add_fluid(self, inside, lo, hi, velocity, what, volume):
+        self.reserve(volume, what)
+        pts = self._sites(lo, hi)
+        try:
+            pts = pts[np.asarray(inside(pts), bool).reshape(len(pts))] if len(pts) else pts
+        except SceneError:
+            raise
+        except Exception as e:  # noqa: BLE001 - the user's function may raise anything
+            raise SceneError(f"{what}: inside(points) raised {type(e).__name__}: {e}") from None
+        placed = self._clip_fluid(pts, what, tank=True)
+        self.particles.add(placed, FLUID, velocity)
+        return len(placed)
+
+    def _clip_fluid(self, pts, what, tank):
+        """The fluid positions ``pts`` outside every solid (and the tank's walls with ``tank``) and
+        more than half a D from every solid particle; SceneError if none is left."""
+        if not len(pts):
+            return pts
+        keep = np.ones(len(pts), bool)
+        for region in self._regions() if tank else self.solids:
+            keep &= ~region.inside(pts)
+        pos, _, kind = self.particles.arrays()
+        near, _ = geometry.nearest(pts, pos[kind != FLUID], 0.5 * self.D)
+        keep &= ~np.isfinite(near)
+        if not keep.any():
+            where = np.round(pts.mean(axis=0), 4).tolist()
+            raise SceneError(f"{what} (around {where}) lies inside a solid: move it into the open space of the tank")
+        return pts[keep]
 
     def add_probe(self, probe):
         """Add a probe (a column group of probes.csv); one that stands on the tank (``check``) is
