@@ -274,3 +274,60 @@ def test_process_unavailable_cuda(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "--arch cuda" in _one_error_line(r.stderr)
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ geometry (core/geometry.py)
+
+
+def _cube(path, open_mesh=False):
+    import meshio
+    import numpy as np
+
+    corners = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], float) * 0.1 + [0.1, 0.0, 0.05]
+    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    tris = [t for q in quads for t in ((q[0], q[1], q[2]), (q[0], q[2], q[3]))]
+    meshio.write(
+        str(path), meshio.Mesh(corners, [("triangle", np.array(tris[: -1 if open_mesh else None]))]), binary=True
+    )
+    return str(path)
+
+
+TANK3 = TANK.replace('tm.Scene("case", p)', 'tm.Scene("case", p, dim=3)')
+
+
+@pytest.mark.parametrize(
+    "body,expect",
+    [
+        (
+            "s.add_wall_polygon([(0, 0), (1, 1), (1, 0), (0, 1)])\n        s.add_fluid_box((0.4, 0.1), (0.6, 0.3))",
+            ("wall polygon crosses itself", "reorder the points"),
+        ),
+        (
+            "s.add_tank((0, 0), (1, 1))\n        s.add_solid_box((0.2, 0), (0.5, 0.3))\n"
+            "        s.add_fluid_box((0.25, 0.05), (0.45, 0.25))",
+            ("lies inside a solid", "move it"),
+        ),
+        (
+            "s.add_tank((0, 0), (1, 1))\n        s.add_solid_box((0.8, 0), (1.2, 0.3))\n        s.add_fluid_box((0, 0), (0.4, 0.4))",
+            ("solid box reaches outside the tank", "inside the tank's walls"),
+        ),
+        (
+            "s.add_wall_polygon([(0, 0), (1, 0), (1, 1), (0, 1)])\n        s.add_wall_polygon([(0.9, 0), (0.9, 0.3), (1.3, 0.3), (1.3, 0)])\n"
+            "        s.add_fluid_box((0, 0), (0.4, 0.4))",
+            ("wall polygon reaches outside the tank",),
+        ),
+    ],
+)
+def test_bad_geometry(tmp_path, capfd, body, expect):
+    _bad(tmp_path, capfd, [_scene(tmp_path, TANK % body)] + OPTS, *expect)
+
+
+def test_mesh_not_found(tmp_path, capfd):
+    body = f"s.add_tank((0, 0, 0), (0.4, 0.4, 0.2))\n        s.add_mesh({str(tmp_path / 'box.stl')!r})"
+    _bad(tmp_path, capfd, [_scene(tmp_path, TANK3 % body)] + OPTS, "mesh file", "box.stl", "not found")
+
+
+def test_mesh_not_closed(tmp_path, capfd):
+    path = _cube(tmp_path / "open.stl", open_mesh=True)
+    body = f"s.add_tank((0, 0, 0), (0.4, 0.4, 0.2))\n        s.add_mesh({path!r})"
+    _bad(tmp_path, capfd, [_scene(tmp_path, TANK3 % body)] + OPTS, "is not closed", "make it watertight")

@@ -159,7 +159,7 @@ def _cube_stl(path, lo, hi, drop_face=False):
     tris = [t for q in quads for t in ((q[0], q[1], q[2]), (q[0], q[2], q[3]))]
     if drop_face:
         tris = tris[:-1]
-    meshio.write(str(path), meshio.Mesh(corners, [("triangle", np.array(tris))]))
+    meshio.write(str(path), meshio.Mesh(corners, [("triangle", np.array(tris))]), binary=True)
     return str(path)
 
 

@@ -539,6 +539,24 @@ class Scene:
         self.particles.pos, self.particles.vel, self.particles.kind = [pos], [vel], [kind.astype(np.int32)]
         return counts
 
+    def _check_obstacles(self):
+        """Every obstacle (a solid with the fluid outside) within the tanks (add_tank's inner box, a
+        tank polygon or mesh), touching allowed; above an open tank's top allowed."""
+        tanks = [r for r in self._regions() if r.fluid_inside]
+        for solid in self.solids:
+            if solid.fluid_inside:
+                continue
+            lo, hi = (np.asarray(b, float) for b in solid.bounds())
+            eps = 1e-6 * self.D
+            corners = np.array(np.meshgrid(*zip(lo + eps, hi - eps), indexing="ij")).reshape(self.dim, -1).T
+            for tank in tanks:
+                out = tank.inside(corners)
+                if out.any():
+                    raise SceneError(
+                        f"{solid.what} reaches outside the tank (its corner {np.round(corners[out][0], 4).tolist()}): "
+                        "place the obstacle inside the tank's walls"
+                    )
+
     def _add_fluid(self, inside, lo, hi, velocity, what, volume):
         self.reserve(volume, what)
         pts = self._sites(lo, hi)
@@ -631,6 +649,7 @@ class Scene:
         for probe in self.probes:
             if callable(getattr(probe, "check", None)):
                 probe.check(self)
+        self._check_obstacles()
         pos, _, kind = self.particles.arrays()
         if not (kind == FLUID).any():
             raise SceneError(f"scene '{self.name}' has no fluid particles: add a fluid box inside the tank")
