@@ -232,3 +232,29 @@ def test_still_water_beside_an_obstacle_and_in_a_sloped_tank():
     top = x[sim.kinds() == tm.FLUID, 1].max() + 0.5 * s.lattice_step()[1]
     err = np.abs(p[deep] - 1000 * 9.81 * (top - x[deep, 1])).mean() / (1000 * 9.81 * top)
     assert err < 0.05, f"mean pressure error {err:.3f} of rho g H"
+
+
+@pytest.mark.parametrize("lattice", ["hex", "square"])
+def test_rectangle_polygon_has_the_tank_layers(lattice):
+    """A counter-clockwise rectangle is the tank of add_tank: along its flat walls the same wall and
+    dummy particles, layer for layer (tests/test_hydrostatic.py checks those: one wall, two dummies per
+    row); the corners may differ: add_tank fills the whole corner square, the polygon what the fluid's
+    reach needs."""
+    W, H = 0.4, 0.5
+    tank = tm.Scene("tank", _params(lattice=lattice))
+    tank.add_tank((0, 0), (W, H))
+    poly = tm.Scene("poly", _params(lattice=lattice))
+    poly.add_wall_polygon([(0, 0), (W, 0), (W, H), (0, H)])
+
+    def flat(scene):
+        x, _, k = scene.particles.arrays()
+        side = (x[:, 1] > 4 * D) & (x[:, 1] < H - 6 * D)
+        floor = (x[:, 0] > 4 * D) & (x[:, 0] < W - 4 * D) & (x[:, 1] < 0)
+        keep = (side | floor) & (k != tm.FLUID)
+        order = np.lexsort(x[keep].T)
+        return x[keep][order], k[keep][order]
+
+    (xt, kt), (xp, kp) = flat(tank), flat(poly)
+    np.testing.assert_allclose(xp, xt, atol=1e-12)
+    np.testing.assert_array_equal(kp, kt)
+    assert len(xt) > 100
