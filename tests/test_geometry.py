@@ -258,3 +258,18 @@ def test_rectangle_polygon_has_the_tank_layers(lattice):
     np.testing.assert_allclose(xp, xt, atol=1e-12)
     np.testing.assert_array_equal(kp, kt)
     assert len(xt) > 100
+
+
+def test_slosh_baffle():
+    """The slosh scene's baffle (baffle_height): a plate at mid-tank, the water it displaces taken out."""
+    plain = tm.load_scene("slosh", {"end_time": 0.02})
+    baffled = tm.load_scene("slosh", {"end_time": 0.02, "baffle_height": 0.2})
+    xp, _, kp = plain.particles.arrays()
+    xb, _, kb = baffled.particles.arrays()
+    removed = (kp == tm.FLUID).sum() - (kb == tm.FLUID).sum()
+    assert abs(removed * 0.01**2 - 0.02 * 0.2) < 0.2 * 0.02 * 0.2 + 0.01 * 0.02
+    plate = (np.abs(xb[:, 0] - 0.3) < 0.01) & (xb[:, 1] > 0) & (xb[:, 1] < 0.2)
+    assert plate.any() and (kb[plate] == tm.WALL).all()
+    _assert_full_support(baffled, 0.36)
+    with pytest.raises(tm.SceneError, match="baffle_height"):
+        tm.load_scene("slosh", {"baffle_height": 2.0})

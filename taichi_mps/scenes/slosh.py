@@ -35,6 +35,8 @@ PARAMETERS = {
     "probe_strip": 2.0,  # wall-elevation strip width, in D
     "ramp_to": 0.0,  # > 0: ω/ω₁ goes linearly from omega_ratio to ramp_to ...
     "ramp_time": 0.0,  # ... over this time [s] (0: end_time)
+    "baffle_height": 0.0,  # > 0: a baffle [m high] stands on the floor at mid-tank (Scene.add_solid_box) ...
+    "baffle_thickness": 0.02,  # ... this thick [m] (at least 2 D)
     **WALL_PROBE_PARAMETERS,  # pressure sensors on the right wall, wave gauges (taichi_mps/output/sensors.py)
 }
 
@@ -56,6 +58,11 @@ def build(p):
     H = round(p.tank_height / D) * D
     n_fluid = scene.add_fluid_box((0.0, 0.0), (l, h))
     scene.add_tank((0.0, 0.0), (l, H))
+    if p.baffle_height > 0:  # the water it displaces is taken out; h below (from n_fluid) is the depth without it
+        if p.baffle_height >= H:
+            raise tm.SceneError(f"baffle_height={p.baffle_height}: keep it below the tank's height {H:g} m")
+        half = 0.5 * max(float(p.baffle_thickness), 2 * D)
+        scene.add_solid_box((0.5 * l - half, 0.0), (0.5 * l + half, float(p.baffle_height)))
     # the water as built: its depth by volume (one particle per D^2) for the theory, and the top edge
     # of its top row (centre + half the row spacing: D/2 square, 0.465 D hex) as the still level
     pos, _, kind = scene.particles.arrays()
