@@ -1,11 +1,10 @@
 """Dam break onto an obstacle (Koshizuka, Tamako & Oka 1995): a water column L = 0.146 m wide and 2L
 high collapses in a tank 4L wide onto an obstacle 0.024 m wide and 0.048 m high standing on the floor
-at x = 2L, which throws the surge up into a jet that falls back beyond it.
+at x = 2L, which throws the surge up into a jet that lands beyond it.
 
 The geometry as Ubbink (1997, PhD thesis, Imperial College) reproduced the 1995 experiment, in the
 case files of erdc/air-water-vv (2d/dambreak_Ubbink): tank 0.584 x 0.584 m, column 0.146 x 0.292 m,
-obstacle 0.024 x 0.048 m with its upstream face at x = 0.292 m. The 1995 paper's figures are photographs
-and MPS snapshots of the jet at t = 0.2-0.4 s; the front before the obstacle is the plain dam break's.
+obstacle 0.024 x 0.048 m with its upstream face at x = 0.292 m.
 
     python -m taichi_mps dam_break_obstacle --set D=0.004 --set end_time=0.6
 
