@@ -5,7 +5,8 @@ with a baffle polygon, at rest for ``--end-time`` seconds (default 2) at D = 0.0
     python benchmarks/geometry_still_water.py [--end-time T] [--D D]
 
 Per case: the largest displacement of any fluid particle [D], the RMS speed at the end [mm/s], the mean
-|P − ρg(top − y)| over the fluid below the surface layer [ρgH], and the particles lost. Writes
+|P − ρg(y_top − y)| over the fluid below the surface layer [ρgH] (y_top: the top particles' centres,
+where P = 0), and the particles lost. Writes
 benchmarks/results/geometry_still_water.{json,md}.
 """
 
@@ -51,7 +52,7 @@ def still(scene, end_time):
     sim = tm.Simulation(scene)
     fluid = sim.kinds() == tm.FLUID
     x0 = sim.positions()[fluid]
-    top = x0[:, 1].max() + 0.5 * scene.lattice_step()[1]
+    top = x0[:, 1].max()  # P = 0 at the surface particles' centres (docs/hydrostatics.md)
     drift = 0.0
     steps = int(round(end_time / sim.dt))
     for _ in range(steps // 50):

@@ -355,3 +355,47 @@ def merge(pos, vel, kind, sites, solid, own, zone, wall_depth, support_depth, me
     keep[fluid[inside]] = False
     added = site_kind[new]
     return pos[keep], vel[keep], kind[keep], (int((added == 1).sum()), int((added == 2).sum()), int(inside.sum()))
+
+
+def place(particles, sites_in, regions, own_regions, lo, hi, wall_depth, support_depth, step, merge_distance):
+    """:func:`merge` over the window of lattice sites (``sites_in(lo, hi)``) around the box [lo, hi]:
+    particles within ``support_depth + step`` of it may change, so the window reaches a support depth
+    further (the distances to the fluid side must be whole there)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    reach = support_depth + step
+    sites = sites_in(lo - reach - support_depth - step, hi + reach + support_depth + step)
+    solid = np.zeros(len(sites), bool)
+    own = np.zeros(len(sites), bool)
+    for region in regions:
+        inside = region.inside(sites)
+        solid |= inside
+        if any(region is r for r in own_regions):
+            own |= inside
+
+    def zone(x):
+        return ((x >= lo - reach) & (x <= hi + reach)).all(axis=1)
+
+    pos, vel, kind = particles
+    return merge(pos, vel, kind, sites, solid, own & zone(sites), zone, wall_depth, support_depth, merge_distance)
+
+
+def clear(points, regions, solid_positions, merge_distance):
+    """Mask of ``points`` inside none of ``regions`` and farther than ``merge_distance`` from every
+    solid particle: where fluid may go."""
+    keep = np.ones(len(points), bool)
+    for region in regions:
+        keep &= ~region.inside(points)
+    near, _ = nearest(points, solid_positions, merge_distance)
+    return keep & ~np.isfinite(near)
+
+
+def outside(solid, tanks, eps):
+    """A corner of ``solid``'s bounding box (shrunk by ``eps``) that lies in the walls of one of
+    ``tanks`` (regions whose fluid is inside), or None."""
+    lo, hi = (np.asarray(b, float) for b in solid.bounds())
+    corners = np.array(np.meshgrid(*zip(lo + eps, hi - eps), indexing="ij")).reshape(len(lo), -1).T
+    for tank in tanks:
+        out = tank.inside(corners)
+        if out.any():
+            return corners[out][0]
+    return None

@@ -487,7 +487,8 @@ class Scene:
         grid = np.meshgrid(*axes, indexing="ij")
         return np.stack([g.ravel() for g in grid], axis=1)
 
-    def _regions(self):
+    def solid_regions(self):
+        """Every solid of the scene (core/geometry.py), the tank of add_tank included as a region."""
         tank = [] if self.tank is None else [geometry.TankRegion(*self.tank, self.tank_open_top)]
         return list(self.solids) + tank
 
@@ -518,52 +519,31 @@ class Scene:
     def _place_solids(self, lo, hi):
         """Fill the solids' lattice sites around [lo, hi] and merge them with the particles there."""
         wall_depth, support = self._support_depths()
-        step = float(self.lattice_step().max())
-        reach = support + step  # particles within this of [lo, hi] may change
-        sites = self._sites(np.asarray(lo) - reach - support - step, np.asarray(hi) + reach + support + step)
-        solid = np.zeros(len(sites), bool)
-        own = np.zeros(len(sites), bool)
-        for region in self._regions():
-            inside = region.inside(sites)
-            solid |= inside
-            if region in self.solids:
-                own |= inside
-
-        def zone(x):
-            return ((x >= np.asarray(lo) - reach) & (x <= np.asarray(hi) + reach)).all(axis=1)
-
         pos, vel, kind = self.particles.arrays()
-        pos, vel, kind, counts = geometry.merge(
-            pos, vel, kind, sites, solid, own & zone(sites), zone, wall_depth, support, 0.5 * self.D
-        )
+        pos, vel, kind, counts = geometry.place(
+            (pos, vel, kind), self._sites, self.solid_regions(), self.solids, lo, hi,
+            wall_depth, support, float(self.lattice_step().max()), 0.5 * self.D,
+        )  # fmt: skip
         self.particles.pos, self.particles.vel, self.particles.kind = [pos], [vel], [kind.astype(np.int32)]
         return counts
 
     def _check_obstacles(self):
         """Every obstacle (a solid with the fluid outside) within the tanks (add_tank's inner box, a
         tank polygon or mesh), touching allowed; above an open tank's top allowed."""
-        tanks = [r for r in self._regions() if r.fluid_inside]
+        tanks = [r for r in self.solid_regions() if r.fluid_inside]
         for solid in self.solids:
-            if solid.fluid_inside:
-                continue
-            lo, hi = (np.asarray(b, float) for b in solid.bounds())
-            eps = 1e-6 * self.D
-            corners = np.array(np.meshgrid(*zip(lo + eps, hi - eps), indexing="ij")).reshape(self.dim, -1).T
-            for tank in tanks:
-                out = tank.inside(corners)
-                if out.any():
-                    raise SceneError(
-                        f"{solid.what} reaches outside the tank (its corner {np.round(corners[out][0], 4).tolist()}): "
-                        "place the obstacle inside the tank's walls"
-                    )
+            corner = None if solid.fluid_inside else geometry.outside(solid, tanks, 1e-6 * self.D)
+            if corner is not None:
+                raise SceneError(
+                    f"{solid.what} reaches outside the tank (its corner {np.round(corner, 4).tolist()}): "
+                    "place the obstacle inside the tank's walls"
+                )
 
     def _add_fluid(self, inside, lo, hi, velocity, what, volume):
         self.reserve(volume, what)
         pts = self._sites(lo, hi)
         try:
             pts = pts[np.asarray(inside(pts), bool).reshape(len(pts))] if len(pts) else pts
-        except SceneError:
-            raise
         except Exception as e:  # noqa: BLE001 - the user's function may raise anything
             raise SceneError(f"{what}: inside(points) raised {type(e).__name__}: {e}") from None
         placed = self._clip_fluid(pts, what, tank=True)
@@ -572,16 +552,10 @@ class Scene:
 
     def _clip_fluid(self, pts, what, tank):
         """The fluid positions ``pts`` outside every solid (and the tank's walls with ``tank``) and
-        more than half a D from every solid particle; SceneError if none is left."""
-        if not len(pts):
-            return pts
-        keep = np.ones(len(pts), bool)
-        for region in self._regions() if tank else self.solids:
-            keep &= ~region.inside(pts)
+        more than D/2 from every solid particle; SceneError if none is left."""
         pos, _, kind = self.particles.arrays()
-        near, _ = geometry.nearest(pts, pos[kind != FLUID], 0.5 * self.D)
-        keep &= ~np.isfinite(near)
-        if not keep.any():
+        keep = geometry.clear(pts, self.solid_regions() if tank else self.solids, pos[kind != FLUID], 0.5 * self.D)
+        if len(pts) and not keep.any():
             where = np.round(pts.mean(axis=0), 4).tolist()
             raise SceneError(f"{what} (around {where}) lies inside a solid: move it into the open space of the tank")
         return pts[keep]

@@ -39,7 +39,7 @@ class FaceSensor(PressureSensor):
         probe[0, self.axis] += 0.5 * step * self.sign  # in the water
         probe[1, self.axis] -= 0.5 * step * self.sign  # in the solid
         solid = np.zeros(2, bool)
-        for region in scene._regions():
+        for region in scene.solid_regions():
             solid |= region.inside(probe)
         if solid[0] or not solid[1]:
             raise SceneError(
