@@ -1,6 +1,7 @@
 """Still water in tanks of other shapes (issue 27, with issue 17's measures): a plain box tank, the
 same tank with a box obstacle on its floor, a closed polygon tank with a sloped floor, and a box tank
-with a baffle polygon, at rest for ``--end-time`` seconds (default 2) at D = 0.01 m, side by side.
+with a baffle polygon, at rest for ``--end-time`` seconds (default 2) at D = 0.01 m, batched side by
+side, in the default model and with pressure_split=False.
 
     python benchmarks/geometry_still_water.py [--end-time T] [--D D]
 
@@ -20,6 +21,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 W, H, DEPTH = 0.6, 0.5, 0.24  # tank width, wall height, water depth [m]
+# the default model (the hydrostatic part exact) and the PPE carrying the whole pressure, where the
+# walls' number density matters
+MODELS = {"default": {}, "unsplit": {"pressure_split": False}}
 
 
 def cases(D):
@@ -46,31 +50,44 @@ def cases(D):
     return [s.validate() for s in (box, obstacle, slope, baffle)]
 
 
-def still(scene, end_time):
+def still(scenes, end_time, model):
+    """The cases batched in one Simulation, at rest for ``end_time``; the pressure averaged over the
+    last quarter of the run (the unsplit model's pressure oscillates from step to step)."""
     import taichi_mps as tm
 
-    sim = tm.Simulation(scene)
-    fluid = sim.kinds() == tm.FLUID
-    x0 = sim.positions()[fluid]
-    top = x0[:, 1].max()  # P = 0 at the surface particles' centres (docs/hydrostatics.md)
-    drift = 0.0
-    steps = int(round(end_time / sim.dt))
-    for _ in range(steps // 50):
+    sim = tm.Simulation(scenes)
+    cases = range(len(scenes))
+    fluid = [sim.kinds(c) == tm.FLUID for c in cases]
+    x0 = [sim.positions(c)[f] for c, f in zip(cases, fluid)]
+    drift = np.zeros(len(scenes))
+    pressures = [[] for _ in cases]
+    blocks = int(round(end_time / sim.dt)) // 50
+    for b in range(blocks):
         sim.step(50)
-        drift = max(drift, float(np.linalg.norm(sim.positions()[fluid] - x0, axis=1).max()) / sim.D)
-    x, u, p = sim.positions(), sim.velocities(), sim.pressures()
-    rho, g = sim.rho, float(scene.p.g)
-    below = fluid & (x[:, 1] < top - 2 * sim.D)
-    err = float(np.abs(p[below] - rho * g * (top - x[below, 1])).mean() / (rho * g * top))
-    return dict(
-        case=scene.name,
-        fluid=int(fluid.sum()),
-        particles=len(fluid),
-        drift_D=drift,
-        rms_speed_mm_s=1e3 * float(np.sqrt((u[fluid] ** 2).sum(1).mean())),
-        pressure_error=err,
-        lost=int((sim.kinds() == tm.LOST).sum()),
-    )
+        for c in cases:
+            x = sim.positions(c)[fluid[c]]
+            drift[c] = max(drift[c], float(np.linalg.norm(x - x0[c], axis=1).max()) / sim.D)
+            if b >= 0.75 * blocks:
+                pressures[c].append(sim.pressures(c)[fluid[c]])
+    rows = []
+    for c, scene in enumerate(scenes):
+        top = x0[c][:, 1].max()  # P = 0 at the surface particles' centres (docs/hydrostatics.md)
+        deep = x0[c][:, 1] < top - 2 * sim.D
+        rho_g = sim.rho * float(scene.p.g)
+        p = np.mean(pressures[c], axis=0)[deep]
+        u = sim.velocities(c)[fluid[c]]
+        rows.append(
+            dict(
+                case=scene.name,
+                model=model,
+                fluid=int(fluid[c].sum()),
+                drift_D=float(drift[c]),
+                rms_speed_mm_s=1e3 * float(np.sqrt((u**2).sum(1).mean())),
+                pressure_error=float(np.abs(p - rho_g * (top - x0[c][deep, 1])).mean() / (rho_g * top)),
+                lost=int((sim.kinds(c) == tm.LOST).sum()),
+            )
+        )
+    return rows
 
 
 def main(argv=None):

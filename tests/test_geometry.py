@@ -201,37 +201,61 @@ def test_polygon_checks():
     np.testing.assert_allclose(w, [1.0, 0.0], atol=1e-12)
 
 
-def _still(scene, steps=200):
-    sim = tm.Simulation(scene)
-    fl = sim.kinds() == tm.FLUID
-    x0 = sim.positions()[fl]
-    sim.step(steps)
+def _still(scenes, steps=200, average=50):
+    """Per scene (batched in one Simulation): the largest fluid displacement [D] and the mean
+    |P - rho g (y_top - y)| [rho g H] of the pressure averaged over the last ``average`` steps (fluid
+    below the top two rows), after ``steps`` steps at rest."""
+    sim = tm.Simulation(scenes)
+    cases = range(len(scenes))
+    fluid = [sim.kinds(c) == tm.FLUID for c in cases]
+    x0 = [sim.positions(c)[f] for c, f in zip(cases, fluid)]
+    sim.step(steps - average)
+    pressures = [[] for _ in cases]
+    for _ in range(average // 10):
+        sim.step(10)
+        for c in cases:
+            pressures[c].append(sim.pressures(c)[fluid[c]])
     assert not sim.check(), "non-finite values"
-    return float(np.linalg.norm(sim.positions()[fl] - x0, axis=1).max()) / sim.D, sim
+    out = []
+    for c in cases:
+        top = x0[c][:, 1].max()  # P = 0 at the surface particles' centres
+        deep = x0[c][:, 1] < top - 2 * sim.D
+        rho_g = sim.rho * float(scenes[c].p.g)
+        p = np.mean(pressures[c], axis=0)[deep]
+        err = np.abs(p - rho_g * (top - x0[c][deep, 1])).mean() / (rho_g * top)
+        drift = np.linalg.norm(sim.positions(c)[fluid[c]] - x0[c], axis=1).max() / sim.D
+        out.append((float(drift), float(err)))
+    return out
 
 
 DRIFT_MAX_D = 0.25  # as tests/test_hydrostatic.py
 
 
+def _tanks(**options):
+    box = tm.Scene("box", _params(**options))
+    box.add_tank((0, 0), (0.6, 0.4))
+    box.add_fluid_box((0, 0), (0.6, 0.24))
+    obstacle = tm.Scene("obstacle", _params(**options))
+    obstacle.add_tank((0, 0), (0.6, 0.4))
+    obstacle.add_solid_box((0.24, 0.0), (0.36, 0.1))
+    obstacle.add_fluid_box((0, 0), (0.6, 0.24))
+    slope = tm.Scene("slope", _params(**options))
+    slope.add_wall_polygon([(0, 0.12), (0.24, 0), (0.6, 0), (0.6, 0.4), (0, 0.4)])
+    slope.add_fluid_box((0, 0), (0.6, 0.24))
+    return box.validate(), obstacle.validate(), slope.validate()
+
+
 def test_still_water_beside_an_obstacle_and_in_a_sloped_tank():
-    """0.2 s of still water: no particle moves a quarter of D, beside a box on the floor of a tank and
-    in a closed polygon tank with a sloped floor; pressures stay near rho g depth."""
-    s = tm.Scene("obstacle", _params())
-    s.add_tank((0, 0), (0.6, 0.4))
-    s.add_solid_box((0.24, 0.0), (0.36, 0.1))
-    s.add_fluid_box((0, 0), (0.6, 0.24))
-    drift, sim = _still(s.validate())
-    assert drift < DRIFT_MAX_D, f"beside the obstacle: drift {drift:.3f} D"
-    slope = tm.Scene("slope", _params())
-    slope.add_wall_polygon([(0, 0.12), (0.24, 0), (0.48, 0), (0.48, 0.4), (0, 0.4)])
-    slope.add_fluid_box((0, 0), (0.48, 0.24))
-    drift, sim = _still(slope.validate())
-    assert drift < DRIFT_MAX_D, f"sloped tank: drift {drift:.3f} D"
-    x, p = sim.positions(), sim.pressures()
-    deep = (sim.kinds() == tm.FLUID) & (x[:, 1] < 0.1)
-    top = x[sim.kinds() == tm.FLUID, 1].max() + 0.5 * s.lattice_step()[1]
-    err = np.abs(p[deep] - 1000 * 9.81 * (top - x[deep, 1])).mean() / (1000 * 9.81 * top)
-    assert err < 0.05, f"mean pressure error {err:.3f} of rho g H"
+    """0.2 s of still water beside a box on a tank's floor and in a closed polygon tank with a sloped
+    floor. The default model (the hydrostatic part exact): no particle moves, the pressure exact. With
+    pressure_split=False the PPE carries the whole pressure and the walls' number density matters:
+    drift and pressure error as in the plain box tank (a gap in the walls would let the water in)."""
+    for name, (drift, err) in zip(("obstacle", "slope"), _still(_tanks()[1:])):
+        assert drift < DRIFT_MAX_D and err < 1e-3, f"{name}: drift {drift:.3f} D, pressure error {err:.4f}"
+    (box_drift, box_err), *others = _still(_tanks(pressure_split=False))
+    for name, (drift, err) in zip(("obstacle", "slope"), others):
+        assert drift < max(DRIFT_MAX_D, 1.25 * box_drift), f"{name}: drift {drift:.3f} D (box tank {box_drift:.3f})"
+        assert err < box_err + 0.01, f"{name}: pressure error {err:.4f} (box tank {box_err:.4f})"
 
 
 @pytest.mark.parametrize("lattice", ["hex", "square"])
