@@ -297,3 +297,26 @@ def test_slosh_baffle():
     _assert_full_support(baffled, 0.36)
     with pytest.raises(tm.SceneError, match="baffle_height"):
         tm.load_scene("slosh", {"baffle_height": 2.0})
+
+
+def test_mesh_tank_obj_and_orientation(tmp_path):
+    """A closed mesh with fluid_inside is a tank (here a cube written as OBJ): every particle below the
+    surface has full support; a mesh with one face turned the other way is refused."""
+    import meshio
+
+    lo, hi = (0.0, 0.0, 0.0), (0.3, 0.3, 0.2)
+    stl = _cube_stl(tmp_path / "tank.stl", lo, hi)
+    mesh = meshio.read(stl)
+    obj = str(tmp_path / "tank.obj")
+    meshio.write(obj, mesh)
+    s = tm.Scene("mesh tank", _params(), dim=3)
+    walls, dummies = s.add_mesh(obj, fluid_inside=True)
+    n = s.add_fluid_box((0, 0, 0), (0.3, 0.16, 0.2))
+    s.validate()
+    assert n == 15 * 8 * 10 and walls > 0 and dummies > walls
+    _assert_full_support(s, 0.16)
+    tris = mesh.cells_dict["triangle"].copy()
+    tris[0] = tris[0][::-1]
+    meshio.write(str(tmp_path / "flipped.stl"), meshio.Mesh(mesh.points, [("triangle", tris)]), binary=True)
+    with pytest.raises(tm.SceneError, match="not oriented consistently"):
+        tm.Scene("m", _params(), dim=3).add_mesh(tmp_path / "flipped.stl")
