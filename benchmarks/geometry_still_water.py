@@ -67,7 +67,7 @@ def still(scenes, end_time, model):
         for c in cases:
             x = sim.positions(c)[fluid[c]]
             drift[c] = max(drift[c], float(np.linalg.norm(x - x0[c], axis=1).max()) / sim.D)
-            if b >= 0.75 * blocks:
+            if b >= min(blocks - 1, int(0.75 * blocks)):
                 pressures[c].append(sim.pressures(c)[fluid[c]])
     rows = []
     for c, scene in enumerate(scenes):
@@ -98,19 +98,24 @@ def main(argv=None):
     import _results
 
     rows = []
-    for scene in cases(args.D):
-        rows.append(still(scene, args.end_time))
-        print(rows[-1], flush=True)
-    lines = [
-        "| case | fluid | drift [D] | RMS speed [mm/s] | mean pressure error [ρgH] | lost |",
-        "|---|---|---|---|---|---|",
-    ]
+    for model, options in MODELS.items():
+        scenes = cases(args.D)
+        for s in scenes:
+            s.p.update(options)
+        rows += still(scenes, args.end_time, model)
+        print(rows[-len(scenes) :], flush=True)
+    lines = ["| case | model | fluid | drift [D] | RMS speed [mm/s] | pressure error [ρgH] | lost |"]
+    lines.append("|---|---|---|---|---|---|---|")
     for r in rows:
         lines.append(
-            f"| {r['case']} | {r['fluid']:,} | {r['drift_D']:.3f} | {r['rms_speed_mm_s']:.3f} | "
+            f"| {r['case']} | {r['model']} | {r['fluid']:,} | {r['drift_D']:.3f} | {r['rms_speed_mm_s']:.3g} | "
             f"{r['pressure_error']:.4f} | {r['lost']} |"
         )
-    note = f"\nD = {args.D:g} m, dt = 1 ms, {args.end_time:g} s at rest, default model (hex lattice).\n"
+    note = (
+        f"\nD = {args.D:g} m, dt = 1 ms, {args.end_time:g} s at rest (hex lattice). Pressure error: the mean over the "
+        "fluid below the top two rows of |P - rho g (y_top - y)|, P averaged over the last quarter of the run, "
+        "y_top the top particles' centres.\n"
+    )
     command = f"python benchmarks/geometry_still_water.py --end-time {args.end_time:g} --D {args.D:g}"
     print(_results.write("geometry_still_water", command, rows, "\n".join(lines) + note))
 
