@@ -4,7 +4,7 @@ Pure numpy, used at build time only. A solid is a region with an ``inside(points
 fills the lattice sites inside it with wall and dummy particles by their distance from the *fluid
 side* — the lattice sites that lie inside no solid (the tank of ``Scene.add_tank`` counts as one):
 
-* wall: a site within (wall_layers + ½) lattice steps of a fluid-side site — on the triangular
+* wall: a site within 1.5 lattice steps of a fluid-side site — on the triangular
   lattice the first ring (distance a), on the square one the face and diagonal neighbours (D, √2 D),
   so no fluid particle has a dummy among its nearest neighbours (a hole in the wall);
 * dummy: a site within that distance plus the largest influence radius, so that a wall particle
@@ -31,7 +31,7 @@ class GeometryError(ValueError):
 
 def nearest(queries, points, radius):
     """Distance from each query to the nearest of ``points`` and its index, for those within
-    ``radius`` (inf and -1 beyond): a cell hash of side ``radius``, numpy only."""
+    ``radius`` (inf and -1 beyond): a cell hash of side ``radius`` (or more), numpy only."""
     q = np.asarray(queries, float)
     pts = np.asarray(points, float)
     dist = np.full(len(q), np.inf)
@@ -40,8 +40,10 @@ def nearest(queries, points, radius):
         return dist, index
     dim = q.shape[1]
     origin = np.minimum(pts.min(0), q.min(0)) - radius
-    pc = np.floor((pts - origin) / radius).astype(np.int64) + 1
-    qc = np.floor((q - origin) / radius).astype(np.int64) + 1
+    extent = float((np.maximum(pts.max(0), q.max(0)) - origin).max())
+    cell = max(radius, extent / 2**20)  # cells no smaller: their keys must fit in 64 bits
+    pc = np.floor((pts - origin) / cell).astype(np.int64) + 1
+    qc = np.floor((q - origin) / cell).astype(np.int64) + 1
     size = np.maximum(pc.max(0), qc.max(0)) + 2
 
     def key(c):
@@ -131,8 +133,9 @@ def winding_2d(x, points):
     """Winding number of the closed polygon ``points`` about each of ``x`` (0 outside, ±1 inside)."""
     p = np.asarray(points, float)
     w = np.zeros(len(x))
-    for start in range(0, len(x), max(1, 2_000_000 // len(p))):
-        a = p[None, :, :] - x[start : start + 2_000_000 // len(p), None, :]
+    chunk = max(1, 2_000_000 // len(p))
+    for start in range(0, len(x), chunk):
+        a = p[None, :, :] - x[start : start + chunk, None, :]
         b = np.roll(a, -1, axis=1)
         w[start : start + len(a)] = np.arctan2(_cross(a, b), (a * b).sum(-1)).sum(1) / (2 * math.pi)
     return w
