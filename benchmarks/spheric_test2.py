@@ -78,8 +78,9 @@ def main(argv=None):
     )
     lines = [head, "|" + "---|" * 9]
     for r in rows:
+        impact = "dry" if r["P1_impact"] is None else f"{r['P1_impact']:.3f}"
         lines.append(
-            f"| {r['D']:g} | {r['particles']:,} | {r['run_seconds']:.0f} | {r['P1_impact']} ({r['P1_impact_record']:.3f}) "
+            f"| {r['D']:g} | {r['particles']:,} | {r['run_seconds']:.0f} | {impact} ({r['P1_impact_record']:.3f}) "
             f"| {r['P1_peak']:.0f} ({r['P1_peak_record']:.0f}) | "
             + " | ".join(f"{r[h + '_rms']:.3f}" for h in spheric.LEVELS)
             + " |"
