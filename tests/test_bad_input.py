@@ -316,6 +316,10 @@ TANK3 = TANK.replace('tm.Scene("case", p)', 'tm.Scene("case", p, dim=3)')
             "        s.add_fluid_box((0, 0), (0.4, 0.4))",
             ("wall polygon reaches outside the tank",),
         ),
+        (
+            "s.add_tank((0, 0), (1, 1))\n        s.add_fluid_region(lambda x: x[:, 2] > 0, (0, 0), (0.4, 0.4))",
+            ("fluid region: inside(points) raised IndexError",),
+        ),
     ],
 )
 def test_bad_geometry(tmp_path, capfd, body, expect):
