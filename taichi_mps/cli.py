@@ -72,7 +72,34 @@ def parser():
         default=None,
         help="simulated seconds between frames (default: the scene's frame_interval)",
     )
-    ap.add_argument("--resolution", default=None, help="movie size WxH (default 640 wide, tank aspect)")
+    ap.add_argument(
+        "--movie-size",
+        "--resolution",
+        dest="movie_size",
+        default=None,
+        metavar="WxH",
+        help="movie frame size in pixels (default: the drawn region at most 640 x 720)",
+    )
+    ap.add_argument(
+        "--preview-size",
+        default=None,
+        metavar="WxH",
+        help="preview window size in pixels (default: the drawn region at most 90%% of the screen)",
+    )
+    ap.add_argument(
+        "--view-region",
+        default="water",
+        choices=("water", "tank"),
+        help="what the movie and preview show: water (default), up to twice the water's height; tank: the walls' "
+        "full height",
+    )
+    ap.add_argument(
+        "--view3d",
+        default="auto",
+        choices=("auto", "projection"),
+        help="3D movie and preview: auto (default) draws with GGUI where Vulkan runs, else the orthographic "
+        "side view; projection: always the side view",
+    )
     ap.add_argument(
         "--color",
         default="pressure",
@@ -124,16 +151,15 @@ def _parse_sets(items):
     return out
 
 
-def _parse_resolution(text):
+def _parse_size(text, option):
     if text is None:
         return None
+    from .output.frames import parse_size
+
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        if w < 16 or h < 16:
-            raise ValueError
-        return w, h
-    except ValueError:
-        raise _BadInput(f"--resolution {text}: write WxH with both at least 16, e.g. 1280x720") from None
+        return parse_size(text, option)
+    except ValueError as e:
+        raise _BadInput(str(e)) from None
 
 
 def _parse_interval(text):
@@ -212,7 +238,8 @@ def _main(argv):
     try:
         args = ap.parse_args(argv)
         sets = _parse_sets(args.sets)
-        resolution = _parse_resolution(args.resolution)
+        resolution = _parse_size(args.movie_size, "--movie-size")
+        preview_size = _parse_size(args.preview_size, "--preview-size")
     except _BadInput as e:
         return bad(str(e))
     if args.list:
@@ -336,6 +363,9 @@ def _main(argv):
         vtu_every=args.vtu,
         npz_every=args.npz,
         preview=args.preview,
+        preview_size=preview_size,
+        region=args.view_region,
+        view3d=args.view3d,
         checkpoint_interval=interval,
         resume=resumed,
     )

@@ -15,6 +15,8 @@ import os
 import sys
 import time
 
+import numpy as np
+
 
 class PreviewQuit(Exception):
     """The user quit from the preview window."""
@@ -43,17 +45,19 @@ def display_problem():
 
 
 class Preview:
-    """``Preview(width, height)``; ``show(image, t)`` with an (H, W, 3) uint8 frame; raises
-    PreviewQuit when the user quits. ``gui`` may be given (tests pass a stand-in)."""
+    """``Preview(width, height)``; ``show(image, t)`` with an (H, W, 3) uint8 frame, or
+    ``draw(pos, ptype, values, t)`` with a snapshot that ``renderer`` (a render.FrameRenderer) draws;
+    raises PreviewQuit when the user quits. ``gui`` may be given (tests pass a stand-in)."""
 
     HELP = "space: pause/resume   q/Esc: quit"
 
-    def __init__(self, width, height, title="taichi_mps preview", gui=None, say=print):
+    def __init__(self, width, height, title="taichi_mps preview", gui=None, say=print, renderer=None):
         if gui is None:
             import taichi as ti
 
             gui = ti.GUI(title, res=(int(width), int(height)), background_color=0xFFFFFF, show_gui=True)
         self.gui = gui
+        self.renderer = renderer
         self.paused = False
         self.say = say
         self.last = None
@@ -81,6 +85,10 @@ class Preview:
         if not self.gui.running:
             raise PreviewQuit()
 
+    def draw(self, pos, ptype=None, values=None, t=0.0):
+        """Draw a snapshot with the preview's renderer and show it."""
+        self.show(self.renderer.render(pos, ptype, values, t), t)
+
     def show(self, img, t=None):
         self.last = img
         self._draw(img, self.HELP)
@@ -99,3 +107,85 @@ class Preview:
             self.gui.close()
         except Exception:  # noqa: BLE001 - closing a window that the user closed already
             pass
+        if self.renderer is not None:
+            self.renderer.close()
+
+
+class Preview3D(Preview):
+    """The 3D preview: a GGUI window (view3d.GGUIView) that the mouse turns and zooms.
+
+    Left-drag orbits the view around the drawn region, right-drag up/down (or +/-) zooms, the arrow
+    keys turn it; space pauses (the view can still be turned), q/Esc quits. ``frames``: the
+    FrameRenderer that gives the colour scale, region and window size; ``tank``: (lo, hi) of the walls."""
+
+    HELP = "drag: orbit   right-drag or +/-: zoom   space: pause   q/Esc: quit"
+    STEP = 5.0  # degrees an arrow key turns the view
+    DRAG = 180.0  # degrees a drag across the whole window turns it
+
+    def __init__(self, frames, tank, n, say=print):
+        from .view3d import GGUIView
+
+        self.view = GGUIView(frames, tank, (frames.width, frames.height), n, show_window=True, title="taichi_mps 3D")
+        super().__init__(frames.width, frames.height, gui=self.view.window, say=say, renderer=frames)
+        self.t = 0.0
+        self._cursor = None
+
+    def draw(self, pos, ptype=None, values=None, t=0.0):
+        self.view.load(pos, ptype, values)
+        self.show(None, t)
+
+    def show(self, img, t=None):
+        self.t = float(t or 0.0)
+        super().show(img, t)
+
+    def _draw(self, img, note):
+        self._drag()
+        self.view.draw()
+        lo, hi = self.view.range
+        label = f"t = {self.t:.3f} s" + ("" if lo is None else f"   {self.renderer.color} {lo:.4g} .. {hi:.4g}")
+        with self.gui.get_gui().sub_window("taichi_mps", 0.01, 0.01, 0.98, 0.09) as w:
+            w.text(label)
+            w.text(note)
+        self.gui.show()
+        self.shown += 1
+
+    def _drag(self):
+        """Turn or zoom by the mouse moved since the last frame with a button held."""
+        import taichi as ti
+
+        win = self.gui
+        x, y = win.get_cursor_pos()
+        left, right = win.is_pressed(ti.ui.LMB), win.is_pressed(ti.ui.RMB)
+        if self._cursor is not None and (left or right):
+            dx, dy = x - self._cursor[0], y - self._cursor[1]
+            if left:
+                self.view.orbit.turn(-self.DRAG * dx, -self.DRAG * dy)
+            else:
+                self.view.orbit.zoom(float(np.exp(-2.0 * dy)))
+        self._cursor = (x, y) if (left or right) else None
+
+    def _poll(self):
+        import taichi as ti
+
+        orbit = self.view.orbit
+        for e in self.gui.get_events(ti.ui.PRESS):
+            key = e.key
+            if key in (ti.ui.ESCAPE, "q", "Q"):
+                raise PreviewQuit()
+            if key == ti.ui.SPACE:
+                self.paused = not self.paused
+                self.say("preview: paused (space resumes, q quits)" if self.paused else "preview: resumed")
+            turns = {ti.ui.LEFT: (-self.STEP, 0), ti.ui.RIGHT: (self.STEP, 0), ti.ui.UP: (0, self.STEP)}
+            turns[ti.ui.DOWN] = (0, -self.STEP)
+            if key in turns:
+                orbit.turn(*turns[key])
+            elif key in ("+", "="):
+                orbit.zoom(1 / 1.15)
+            elif key == "-":
+                orbit.zoom(1.15)
+        if not self.gui.running:
+            raise PreviewQuit()
+
+    def close(self):
+        self.view.close()
+        self.renderer.close()

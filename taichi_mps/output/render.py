@@ -36,9 +36,39 @@ _FIELDS = {
     "type": ("particle type", None),
 }
 
-_HEADER = 50  # px strip on top: time, colour bar, labels
+HEADER = 50  # px strip on top: time, colour bar, labels
 _MARGIN = 8  # px around the box
-_MAX_AUTO_H = 960
+MOVIE_MAX_SIZE = (640, 720)  # default movie frame: 640 wide, at most 720 high (a 720p player's height)
+
+
+def fit_size(ext, max_size):
+    """(W, H) of the smallest even-sized frame, header included, that shows a domain of extent
+    ``ext`` (metres, x and y) at its true aspect ratio as large as fits in ``max_size``."""
+    max_w, max_h = int(max_size[0]), int(max_size[1])
+    scale = min((max_w - 2 * _MARGIN) / ext[0], (max_h - HEADER - 2 * _MARGIN) / ext[1])
+    W = int(np.ceil(ext[0] * scale - 1e-6)) + 2 * _MARGIN
+    H = int(np.ceil(ext[1] * scale - 1e-6)) + HEADER + 2 * _MARGIN
+    return _even(W, max_w), _even(H, max_h)
+
+
+def _even(v, cap):
+    """``v`` made even (H.264 needs even sizes) without passing ``cap``."""
+    v = min(v, cap)
+    return v + 1 if v % 2 and v < cap else v - v % 2
+
+
+def drawn_box(pos, kinds, spacing, whole_tank=False):
+    """(box_min, box_max) of the region a frame shows: the whole tank in x (and z), and in y from the
+    floor up to twice the water's initial height above its lowest particle (the run-up of a sloshing
+    or breaking wave seldom goes higher; the rest of a tall tank is empty), never above the walls.
+    ``whole_tank`` draws the walls' full height."""
+    pos = np.asarray(pos, dtype=np.float64)
+    lo, hi = pos.min(axis=0) - spacing, pos.max(axis=0) + spacing
+    fluid = pos[np.asarray(kinds) == FLUID]
+    if not whole_tank and len(fluid):
+        y0, y1 = fluid[:, 1].min(), fluid[:, 1].max()
+        hi[1] = min(hi[1], y1 + (y1 - y0) + spacing)
+    return lo, hi
 
 
 def _pack(rgb: np.ndarray) -> np.ndarray:
@@ -93,17 +123,29 @@ class FrameRenderer:
     """Render particle snapshots to ``(H, W, 3)`` uint8 images.
 
     ``box_min``/``box_max``: the domain drawn (its true aspect ratio is kept).
-    ``resolution``: ``(W, H)`` of the whole image including the 50 px header;
-    ``None`` picks width 640 (height from the aspect, both even, capped at
-    960 px high). ``color``: ``"pressure"``, ``"speed"`` or ``"type"``.
-    ``value_range``: fixed ``(lo, hi)`` for the colour map; ``None`` uses
+    ``resolution``: ``(W, H)`` of the whole image including the 50 px header
+    (the domain is centred in it); ``None`` fits the frame to the domain. ``color``: ``"pressure"``, ``"speed"`` or ``"type"``.
+    ``max_size``: with ``resolution=None``, the frame is the largest that fits in ``(W, H)``
+    (default MOVIE_MAX_SIZE). Particles above ``box_max`` are not drawn; the first time fluid is
+    there, ``say`` (if given) is told once. ``value_range``: fixed ``(lo, hi)`` for the colour map; ``None`` uses
     ``0 .. running max`` of the 99th percentile of the fluid values seen so far
     (monotone, so colours do not flicker). ``spacing``: particle spacing in
     metres (sets the disc radius); ``None`` estimates it once from the first
     frame. ``dim``: 2 or 3.
     """
 
-    def __init__(self, box_min, box_max, resolution=None, color="pressure", value_range=None, dim=2, spacing=None):
+    def __init__(
+        self,
+        box_min,
+        box_max,
+        resolution=None,
+        color="pressure",
+        value_range=None,
+        dim=2,
+        spacing=None,
+        max_size=None,
+        say=None,
+    ):
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         if color not in _FIELDS:
@@ -124,25 +166,21 @@ class FrameRenderer:
         self._lut_packed = _pack(self._lut) if self._lut is not None else None
 
         if resolution is None:
-            dom_w = 640 - 2 * _MARGIN
-            dom_h = dom_w * ext[1] / ext[0]
-            if dom_h > _MAX_AUTO_H - _HEADER - 2 * _MARGIN:
-                dom_h = _MAX_AUTO_H - _HEADER - 2 * _MARGIN
-            W = 640
-            H = int(np.ceil(_HEADER + 2 * _MARGIN + dom_h))
-            H += H % 2
+            W, H = fit_size(ext, max_size or MOVIE_MAX_SIZE)
         else:
             W, H = int(resolution[0]), int(resolution[1])
-            if W < 16 or H < _HEADER + 16:
-                raise ValueError(f"resolution {resolution} too small (need H >= {_HEADER + 16})")
+            if W < 16 or H < HEADER + 16:
+                raise ValueError(f"resolution {resolution} too small (need H >= {HEADER + 16})")
         self.width, self.height = W, H
         avail_w = W - 2 * _MARGIN
-        avail_h = H - _HEADER - 2 * _MARGIN
+        avail_h = H - HEADER - 2 * _MARGIN
         self.scale = float(min(avail_w / ext[0], avail_h / ext[1]))  # px per metre
         # pixel origin of box_min (x from left, y from bottom), box centred
         self._ox = (W - ext[0] * self.scale) / 2.0
         self._oy = _MARGIN + (avail_h - ext[1] * self.scale) / 2.0
         self._gui = None
+        self.say = say
+        self.fluid_above = 0  # frames in which fluid was above the drawn region
 
     # ------------------------------------------------------------------ utils
     def _get_gui(self):
@@ -198,14 +236,10 @@ class FrameRenderer:
         return v
 
     # ----------------------------------------------------------------- render
-    def render(self, pos, ptype=None, values=None, t=0.0, spacing=None) -> np.ndarray:
-        """Draw one snapshot; returns an ``(H, W, 3)`` uint8 image.
-
-        ``pos``: (N, dim) positions; ``ptype``: (N,) type codes (None = all
-        fluid; LOST and non-finite particles are skipped); ``values``: dict
-        with ``'pressure'`` and/or ``'speed'`` (N,) arrays (``'speed'`` may be
-        replaced by ``'velocity'`` (N, dim)); ``t``: time printed in the header.
-        """
+    def colours(self, pos, ptype=None, values=None):
+        """The colour of each particle: ``(rgb (N, 3) uint8, keep (N,) bool, lo, hi)``, with ``keep``
+        False for LOST and non-finite particles and ``(lo, hi)`` the colour map's range (None for
+        ``color="type"``). Feeds the running maximum of the colour range."""
         pos = np.asarray(pos, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] < 2:
             raise ValueError(f"pos must be (N, {self.dim}), got shape {pos.shape}")
@@ -214,14 +248,6 @@ class FrameRenderer:
         if ptype.shape != (n,):
             raise ValueError(f"ptype has shape {ptype.shape}, expected ({n},)")
         keep = (ptype != LOST) & np.all(np.isfinite(pos), axis=1)
-
-        if spacing is not None:
-            self.spacing = float(spacing)
-        if self.spacing is None or self.spacing <= 0:
-            est = estimate_spacing(pos[keep][:, : self.dim])
-            self.spacing = est if est > 0 else float(np.min(self.box_max[:2] - self.box_min[:2])) / 50.0
-        radius = max(0.55 * self.spacing * self.scale, 1.0)
-
         fluid = keep & (ptype == FLUID)
         rgb = np.empty((n, 3), dtype=np.uint8)
         rgb[:] = _WALL_RGB
@@ -241,6 +267,43 @@ class FrameRenderer:
                 x = np.nan_to_num((v[fluid] - lo) / span, nan=0.0)
             idx = np.clip((x * 255.0 + 0.5).astype(np.int64), 0, 255)
             rgb[fluid] = self._lut[idx]
+        return rgb, keep, lo, hi
+
+    def _spacing_for(self, pos, keep):
+        if self.spacing is None or self.spacing <= 0:
+            est = estimate_spacing(pos[keep][:, : self.dim])
+            self.spacing = est if est > 0 else float(np.min(self.box_max[:2] - self.box_min[:2])) / 50.0
+        return self.spacing
+
+    def _note_above(self, pos, ptype, keep, t):
+        """Leave out what is above the drawn region; say so the first time fluid is there."""
+        above = keep & (pos[:, 1] > self.box_max[1])
+        if np.any(above & (ptype == FLUID)):
+            self.fluid_above += 1
+            if self.fluid_above == 1 and self.say is not None:
+                self.say(
+                    f"render: water above the drawn region at t = {float(t):.3g} s (not drawn); "
+                    "--view-region tank draws the whole tank"
+                )
+        return keep & ~above
+
+    def render(self, pos, ptype=None, values=None, t=0.0, spacing=None) -> np.ndarray:
+        """Draw one snapshot; returns an ``(H, W, 3)`` uint8 image.
+
+        ``pos``: (N, dim) positions; ``ptype``: (N,) type codes (None = all
+        fluid; LOST and non-finite particles are skipped); ``values``: dict
+        with ``'pressure'`` and/or ``'speed'`` (N,) arrays (``'speed'`` may be
+        replaced by ``'velocity'`` (N, dim)); ``t``: time printed in the header.
+        """
+        pos = np.asarray(pos, dtype=np.float64)
+        rgb, keep, lo, hi = self.colours(pos, ptype, values)
+        n = len(pos)
+        ptype = np.zeros(n, dtype=np.int64) if ptype is None else np.asarray(ptype).reshape(-1).astype(np.int64)
+        if spacing is not None:
+            self.spacing = float(spacing)
+        radius = max(0.55 * self._spacing_for(pos, keep) * self.scale, 1.0)
+        keep = self._note_above(pos, ptype, keep, t)
+        fluid = keep & (ptype == FLUID)
 
         if self.dim == 3 and fluid.any():
             # cut away the near-side walls so the fluid is visible
@@ -278,7 +341,20 @@ class FrameRenderer:
             uv[:, 0] = (self._ox + (p[:, 0] - self.box_min[0]) * self.scale) / W
             uv[:, 1] = (self._oy + (p[:, 1] - self.box_min[1]) * self.scale) / H
             gui.circles(uv, radius=radius, color=cols)
+        return self._finish(gui, lo, hi, t)
 
+    def compose(self, body, lo, hi, t) -> np.ndarray:
+        """A frame whose picture below the header is ``body`` ((H - 50, W, 3) uint8, e.g. a 3D view
+        drawn elsewhere), with this renderer's header: the time and the colour bar."""
+        gui = self._get_gui()
+        full = np.full((self.height, self.width, 3), 255, dtype=np.uint8)
+        full[HEADER:] = body
+        gui.set_image(full[::-1].transpose(1, 0, 2))
+        return self._finish(gui, lo, hi, t)
+
+    def _finish(self, gui, lo, hi, t):
+        """Draw the header (time, colour bar, labels) and read the canvas back as (H, W, 3) uint8."""
+        W, H = self.width, self.height
         # header text (gui.text anchors at the top-left corner, y up)
         gui.text(f"t = {float(t):.3f} s", (_MARGIN / W, 1.0 - 6 / H), font_size=17, color=_TEXT)
         bar_w = int(np.clip(0.45 * W, 80, 260))

@@ -63,6 +63,9 @@ class Runner:
         preview=False,
         checkpoint_interval=None,
         resume=None,
+        preview_size=None,
+        region="water",
+        view3d="auto",
     ):
         self.sim = sim
         self.out_dirs = [out_dirs] if isinstance(out_dirs, str) else list(out_dirs)
@@ -84,6 +87,8 @@ class Runner:
         self.iterations = []  # per step: array (n_cases,)
         self.residuals = []
         self.preview = preview  # True: open a ti.GUI window (or pass a preview.Preview)
+        # frames.py: preview window size (W, H) or None (fit the screen), region drawn, 3D renderer
+        self.preview_size, self.region, self.view3d = preview_size, region, view3d
         self.bar = None
         self.guards = Guards(sim, warn=self._say_err)
         self.status = "running"
@@ -184,30 +189,24 @@ class Runner:
 
         restore = self._defer_sigint()
         try:
-            if self.movie_path or self.preview:
-                from .render import FrameRenderer
+            from .frames import movie_renderer, preview_window
+            from .preview import Preview
 
-                pos0 = sim.pos0[sim.case0 == 0]
-                renderer = FrameRenderer(
-                    pos0.min(axis=0) - sim.D,
-                    pos0.max(axis=0) + sim.D,
-                    resolution=self.resolution,
-                    color=self.color,
-                    dim=sim.dim,
-                    spacing=sim.D,
-                )
+            # a Preview passed in without a renderer of its own shows the movie's frames
+            if self.movie_path or (isinstance(self.preview, Preview) and self.preview.renderer is None):
+                view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say)
+                renderer = movie_renderer(sim, self.resolution, **view)
             if self.movie_path:
                 from .movie import MovieWriter
 
                 movie = MovieWriter(self.movie_path, fps=self.fps)
                 movie.__enter__()
             if self.preview:
-                from .preview import Preview
-
+                view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say)
                 preview = (
                     self.preview
                     if isinstance(self.preview, Preview)
-                    else Preview(renderer.width, renderer.height, say=self._say)
+                    else preview_window(sim, self.preview_size, **view)
                 )
             warnings, errors = start_check(sim)
             for w in warnings:
@@ -280,6 +279,8 @@ class Runner:
                 self.vtu_writer.close()
             if preview is not None:
                 preview.close()
+            if renderer is not None:
+                renderer.close()
         loop_s = (t_end - t_loop) if t_loop else 0.0
         if preview is not None:
             loop_s = max(loop_s - preview.paused_seconds, 0.0)
@@ -433,15 +434,16 @@ class Runner:
         sim = self.sim
         pos = sim.positions(case=0)
         v = sim.velocities(case=0)
-        img = renderer.render(
-            pos, sim.kinds(case=0), {"pressure": self._frame_pressure(), "speed": np.linalg.norm(v, axis=1)}, sim.t
-        )
+        snapshot = (pos, sim.kinds(case=0), {"pressure": self._frame_pressure(), "speed": np.linalg.norm(v, axis=1)})
+        img = renderer.render(*snapshot, sim.t) if renderer is not None else None
         if movie is not None:
             movie.add(img)
             self.frames += 1
         self.frame_seconds += time.perf_counter() - t0
-        if preview is not None:
+        if preview is not None and preview.renderer is None:
             preview.show(img, sim.t)
+        elif preview is not None:
+            preview.draw(*snapshot, sim.t)
 
     _frame_p = None
 
