@@ -17,8 +17,12 @@ MIN_SIZE = 100  # px: room for the 50 px header and a picture
 
 
 def _case0(sim):
+    """Case 0's initial particles in its own coordinates (pos0 is in memory coordinates: each case
+    shifted along x by its case_offset), as positions(case=0) gives them."""
     mine = sim.case0 == 0
-    return sim.pos0[mine], sim.kind0[mine]
+    pos = sim.pos0[mine].astype(float)
+    pos[:, 0] -= sim.case_offset[0]
+    return pos, sim.kind0[mine]
 
 
 def _renderer(sim, size, max_size, region, color, say):

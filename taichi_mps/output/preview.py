@@ -123,9 +123,13 @@ class Preview3D(Preview):
     DRAG = 180.0  # degrees a drag across the whole window turns it
 
     def __init__(self, frames, tank, n, say=print):
+        from .screen import FALLBACK_SIZE, screen_size
         from .view3d import GGUIView
 
-        self.view = GGUIView(frames, tank, (frames.width, frames.height), n, show_window=True, title="taichi_mps 3D")
+        sw, sh = screen_size() or FALLBACK_SIZE
+        corner = (max(0, (sw - frames.width) // 2), max(0, (sh - frames.height) // 2))  # centred: all on screen
+        size = (frames.width, frames.height)
+        self.view = GGUIView(frames, tank, size, n, show_window=True, title="taichi_mps 3D", pos=corner)
         super().__init__(frames.width, frames.height, gui=self.view.window, say=say, renderer=frames)
         self.t = 0.0
         self._cursor = None

@@ -72,16 +72,16 @@ class GGUIView:
 
     ``frames``: the FrameRenderer whose colour scale (and drawn region, ``box_min``/``box_max``)
     this view shares; ``tank``: (lo, hi) of the walls' particles; ``size``: (W, H) px; ``n``: the
-    number of particles (the fields' size).
+    number of particles (the fields' size); ``pos``: the window's top-left corner on the screen.
     """
 
-    def __init__(self, frames, tank, size, n, show_window=False, title="taichi_mps 3D"):
+    def __init__(self, frames, tank, size, n, show_window=False, title="taichi_mps 3D", pos=(0, 0)):
         import taichi as ti
 
         self.ti = ti
         self.frames = frames
         self.size = (int(size[0]), int(size[1]))
-        self.window = ti.ui.Window(title, self.size, show_window=show_window, vsync=False)
+        self.window = ti.ui.Window(title, self.size, show_window=show_window, vsync=False, pos=tuple(pos))
         self.scene = self.window.get_scene()
         self.canvas = self.window.get_canvas()
         self.camera = ti.ui.Camera()
