@@ -100,59 +100,95 @@ def test_bad_sizes_one_line_exit_2(tmp_path, capfd, args, shown):
 
 @pytest.fixture
 def xvfb():
-    """A fresh Xvfb at 1366 x 768 x 24; yields its DISPLAY name."""
+    """A fresh Xvfb at 1366 x 768 x 24 (-noreset: without, it resets, refusing connections a moment,
+    each time its last client leaves); yields its DISPLAY name."""
     exe = shutil.which("Xvfb")
     if not sys.platform.startswith("linux") or exe is None:
         pytest.skip("Xvfb is not installed (apt-get install xvfb)")
-    n = 100 + os.getpid() % 300
-    while os.path.exists(f"/tmp/.X{n}-lock") or os.path.exists(f"/tmp/.X11-unix/X{n}"):
-        n += 1
-    display = f":{n}"
-    server = subprocess.Popen(
-        [exe, display, "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24", "-nolisten", "tcp"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
+    n, why = 100 + os.getpid() % 300, ""
+    for _ in range(5):  # a display number another server holds: the next one
+        while os.path.exists(f"/tmp/.X{n}-lock") or os.path.exists(f"/tmp/.X11-unix/X{n}"):
+            n += 1
+        display = f":{n}"
+        server = subprocess.Popen(
+            [exe, display, "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24", "-nolisten", "tcp", "-noreset"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         deadline = time.time() + 20
         while screen.screen_size(display) is None and server.poll() is None and time.time() < deadline:
             time.sleep(0.1)
-        if screen.screen_size(display) is None:
-            pytest.skip(f"Xvfb {display} did not start")
+        if screen.screen_size(display) is not None:
+            break
+        server.kill()
+        why = (server.communicate()[1] or "").strip().splitlines()[-1:]
+        n += 1
+    else:
+        pytest.skip(f"Xvfb did not start: {why}")
+    try:
         yield display
     finally:
         server.terminate()
         server.wait(timeout=10)
 
 
-def _send_key(display, key):
+class _XTest:
+    """Fake key presses and mouse drags on an X display (libXtst), as a user would make them."""
+
+    def __init__(self, display):
+        self.xtst = ctypes.CDLL("libXtst.so.6")  # OSError where it is not installed
+        x11 = self.x11 = ctypes.CDLL("libX11.so.6")
+        x11.XOpenDisplay.restype = ctypes.c_void_p
+        x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
+        x11.XStringToKeysym.restype = ctypes.c_ulong
+        x11.XStringToKeysym.argtypes = [ctypes.c_char_p]
+        x11.XKeysymToKeycode.restype = ctypes.c_ubyte
+        x11.XKeysymToKeycode.argtypes = [ctypes.c_void_p, ctypes.c_ulong]
+        x11.XFlush.argtypes = x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+        self.xtst.XTestFakeKeyEvent.argtypes = [ctypes.c_void_p, ctypes.c_uint, ctypes.c_int, ctypes.c_ulong]
+        self.xtst.XTestFakeButtonEvent.argtypes = [ctypes.c_void_p, ctypes.c_uint, ctypes.c_int, ctypes.c_ulong]
+        self.xtst.XTestFakeMotionEvent.argtypes = [ctypes.c_void_p] + [ctypes.c_int] * 3 + [ctypes.c_ulong]
+        self.d = x11.XOpenDisplay(display.encode())
+
+    def move(self, x, y):
+        self.xtst.XTestFakeMotionEvent(self.d, -1, int(x), int(y), 0)
+        self.x11.XFlush(self.d)
+
+    def key(self, name, at=(60, 120)):
+        self.move(*at)  # the pointer in the window: it gets the key
+        code = self.x11.XKeysymToKeycode(self.d, self.x11.XStringToKeysym(name.encode()))
+        self.xtst.XTestFakeKeyEvent(self.d, code, 1, 0)
+        self.xtst.XTestFakeKeyEvent(self.d, code, 0, 0)
+        self.x11.XFlush(self.d)
+
+    def drag(self, start, end, steps=10, pause=0.1):
+        """Left button held from ``start`` to ``end``, slowly enough for a preview at 20 redraws/s."""
+        self.move(*start)
+        self.xtst.XTestFakeButtonEvent(self.d, 1, 1, 0)
+        self.x11.XFlush(self.d)
+        for k in range(1, steps + 1):
+            time.sleep(pause)
+            self.move(start[0] + (end[0] - start[0]) * k / steps, start[1] + (end[1] - start[1]) * k / steps)
+        time.sleep(pause)
+        self.xtst.XTestFakeButtonEvent(self.d, 1, 0, 0)
+        self.x11.XFlush(self.d)
+
+    def close(self):
+        self.x11.XCloseDisplay(self.d)
+
+
+def _xtest(display):
     try:
-        xtst = ctypes.CDLL("libXtst.so.6")
+        return _XTest(display)
     except OSError:
-        return False
-    x11 = ctypes.CDLL("libX11.so.6")
-    x11.XOpenDisplay.restype = ctypes.c_void_p
-    x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
-    x11.XStringToKeysym.restype = ctypes.c_ulong
-    x11.XStringToKeysym.argtypes = [ctypes.c_char_p]
-    x11.XKeysymToKeycode.restype = ctypes.c_ubyte
-    x11.XKeysymToKeycode.argtypes = [ctypes.c_void_p, ctypes.c_ulong]
-    x11.XFlush.argtypes = x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
-    xtst.XTestFakeKeyEvent.argtypes = [ctypes.c_void_p, ctypes.c_uint, ctypes.c_int, ctypes.c_ulong]
-    xtst.XTestFakeMotionEvent.argtypes = [ctypes.c_void_p] + [ctypes.c_int] * 3 + [ctypes.c_ulong]
-    d = x11.XOpenDisplay(display.encode())
-    xtst.XTestFakeMotionEvent(d, -1, 60, 120, 0)  # pointer into the window: it gets the key
-    code = x11.XKeysymToKeycode(d, x11.XStringToKeysym(key.encode()))
-    xtst.XTestFakeKeyEvent(d, code, 1, 0)
-    xtst.XTestFakeKeyEvent(d, code, 0, 0)
-    x11.XFlush(d)
-    x11.XCloseDisplay(d)
-    return True
+        return None
 
 
-def _preview_screenshot(display, tmp_path, scene, sets, name):
+def _preview_screenshot(display, tmp_path, scene, sets, name, then=None):
     """Run ``scene --preview`` under ``display`` until it has drawn a few frames; return
-    (the preview window's (x, y, w, h), the screen image, the run's stdout)."""
+    (the preview window's (x, y, w, h), the screen image, the run's stdout, and what
+    ``then(xtest, window)`` returned, called after the screenshot while the run goes on)."""
     out = str(tmp_path / "pv")
     cmd = [sys.executable, "-m", "taichi_mps", scene, "--preview", "--movie", "none", "--out-dir", out]
     cmd += [a for s in sets for a in ("--set", s)] + ["--set", "end_time=60", "--frame-interval", "0.01"]
@@ -168,7 +204,12 @@ def _preview_screenshot(display, tmp_path, scene, sets, name):
         time.sleep(1.0)
         wins = [w for w in screen.windows(display) if w[2] * w[3] > 100]
         img = screen.grab(display)
-        if not _send_key(display, "q"):
+        xt = _xtest(display)
+        more = then(xt, max(wins, key=lambda g: g[2] * g[3])) if then is not None else None
+        if xt is not None:
+            xt.key("q")
+            xt.close()
+        else:
             p.terminate()
         stdout, stderr = p.communicate(timeout=60)
     finally:
@@ -176,13 +217,16 @@ def _preview_screenshot(display, tmp_path, scene, sets, name):
             p.kill()
             p.wait()
     assert wins, f"no window on the screen; stderr:\n{stderr}"
+    _save(img, name)
+    return max(wins, key=lambda g: g[2] * g[3]), img, stdout, more
+
+
+def _save(img, name):
     folder = os.environ.get("TAICHI_MPS_SCREENSHOTS")
     if folder:
         import imageio.v3 as iio
 
-        x, y, w, h = max(wins, key=lambda g: g[2] * g[3])
-        iio.imwrite(os.path.join(folder, name), img[y : y + h, x : x + w])
-    return max(wins, key=lambda g: g[2] * g[3]), img, stdout
+        iio.imwrite(os.path.join(folder, name), img)
 
 
 def _water_in_window(win, img, top):
@@ -198,7 +242,7 @@ def _water_in_window(win, img, top):
 
 def test_slosh_preview_fits_a_1366x768_screen_and_shows_the_water(xvfb, tmp_path):
     assert screen.screen_size(xvfb) == SCREEN
-    win, img, stdout = _preview_screenshot(xvfb, tmp_path, "slosh", ["D=0.02"], "preview_slosh_1366x768.png")
+    win, img, stdout, _ = _preview_screenshot(xvfb, tmp_path, "slosh", ["D=0.02"], "preview_slosh_1366x768.png")
     assert win[3] <= 0.9 * SCREEN[1] + 1 and win[2] <= 0.9 * SCREEN[0] + 1, win
     share, depth = _water_in_window(win, img, HEADER)
     # the water fills about a third of the region drawn (0.36 m deep of 0.72 m + walls), in its lower half
@@ -211,11 +255,33 @@ def test_3d_preview_by_ggui_fits_and_shows_the_water(xvfb, tmp_path):
     if not _vulkan_icd():
         pytest.skip("no Vulkan driver (apt-get install mesa-vulkan-drivers gives lavapipe)")
     sets = ["D=0.02", "L=0.1"]
-    win, img, stdout = _preview_screenshot(xvfb, tmp_path, "dam_break_3d", sets, "preview_3d_1366x768.png")
+
+    def orbit(xt, win):
+        """Pause (the picture stands still), drag across the window, read the screen again."""
+        if xt is None:
+            return None
+        x, y, w, h = win
+        xt.key("space", at=(x + w // 2, y + h // 2))
+        time.sleep(1.0)
+        before = screen.grab(xvfb)
+        xt.drag((x + w // 3, y + h // 2), (x + 2 * w // 3, y + h // 2))
+        time.sleep(1.0)
+        return before, screen.grab(xvfb)
+
+    name = "preview_3d_1366x768.png"
+    win, img, stdout, turned = _preview_screenshot(xvfb, tmp_path, "dam_break_3d", sets, name, then=orbit)
     assert "preview: 3D view by GGUI" in stdout, stdout
     assert win[3] <= 0.9 * SCREEN[1] + 1 and win[2] <= 0.9 * SCREEN[0] + 1, win
     share, depth = _water_in_window(win, img, int(0.1 * win[3]))  # below the text panel
     assert share > 0.01, share
+    if turned is not None:  # the drag turned the view: the paused picture changed, the water is still shown
+        before, after = turned
+        x, y, w, h = win
+        top = y + int(0.15 * h)
+        change = np.abs(after[top : y + h, x : x + w].astype(int) - before[top : y + h, x : x + w].astype(int))
+        assert change.mean() > 1.0, change.mean()
+        assert _water_in_window(win, after, int(0.1 * h))[0] > 0.01
+        assert "preview: paused" in stdout
 
 
 # ------------------------------------------------------------------ 3D movie frames
@@ -246,9 +312,31 @@ def test_3d_movie_frame_by_ggui_is_drawn_and_differs_from_the_projection(tmp_pat
     snap = (sim.positions(case=0), sim.kinds(case=0), {"pressure": sim.pressures(case=0)}, sim.t)
     a, b = ggui.render(*snap), proj.render(*snap)
     ggui.close()
+    _save(np.concatenate([a, b], axis=1), "movie_3d_ggui_and_projection.png")
     assert a.shape == b.shape == (proj.height, proj.width, 3) and a.dtype == np.uint8
     body = a[HEADER:]
     assert _coloured(body).mean() > 0.01  # the fluid's spheres, in the colour map
     assert (body.min(axis=2) < 200).mean() > 0.03  # and the tank's floor and edges: not blank
     assert np.abs(a[HEADER:].astype(int) - b[HEADER:].astype(int)).mean() > 5  # not the projection
     assert np.array_equal(a[:HEADER, :40], b[:HEADER, :40])  # the same header (time)
+
+
+def test_orbit_fits_the_box_and_turns_and_zooms_within_limits():
+    from taichi_mps.output.view3d import FOV, Orbit
+
+    lo, hi = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.4, 0.1])
+    orbit = Orbit(lo, hi, aspect=640 / 478)
+    for az, el in ((35, 25), (0, 0), (90, 10), (200, -30), (300, 80)):
+        orbit.azimuth, orbit.elevation = az, el
+        orbit.distance = orbit.fitting_distance(margin=1.0)
+        back, right, up = orbit._basis()
+        corners = np.array([[x, y, z] for x in (0, 0.6) for y in (0, 0.4) for z in (0, 0.1)]) - orbit.eye()
+        depth = -(corners @ back)
+        tan_v = np.tan(np.radians(FOV) / 2)
+        sx, sy = np.abs(corners @ right) / depth, np.abs(corners @ up) / depth
+        assert (depth > 0).all() and sx.max() <= tan_v * 640 / 478 + 1e-9 and sy.max() <= tan_v + 1e-9
+        assert max(sx.max() / (tan_v * 640 / 478), sy.max() / tan_v) > 0.999  # and no farther than that
+    orbit.turn(0, 500)
+    assert orbit.elevation == 89.0
+    orbit.zoom(1e-6)
+    assert orbit.distance == pytest.approx(0.05 * orbit.fit)

@@ -114,6 +114,11 @@ class Runner:
     def _say_err(self, line):
         self._say(line, sys.stderr)
 
+    def _say_view(self, line):
+        """Which renderer draws the frames, and notes on what they leave out (not with quiet)."""
+        if not self.quiet:
+            self._say(line)
+
     # ---------------------------------------------------------------- outputs
     def _open_probe_files(self, resumed=False):
         """probes.csv of each case: new, or on a restart cut back to the rows the checkpoint had
@@ -194,7 +199,7 @@ class Runner:
 
             # a Preview passed in without a renderer of its own shows the movie's frames
             if self.movie_path or (isinstance(self.preview, Preview) and self.preview.renderer is None):
-                view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say)
+                view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say_view)
                 renderer = movie_renderer(sim, self.resolution, **view)
             if self.movie_path:
                 from .movie import MovieWriter
@@ -202,7 +207,7 @@ class Runner:
                 movie = MovieWriter(self.movie_path, fps=self.fps)
                 movie.__enter__()
             if self.preview:
-                view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say)
+                view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say_view)
                 preview = (
                     self.preview
                     if isinstance(self.preview, Preview)

@@ -25,21 +25,35 @@ FLOOR_RGB = (0.82, 0.82, 0.82)
 
 
 class Orbit:
-    """A camera on a sphere around ``centre``: ``eye()`` from azimuth, elevation (degrees) and
-    ``distance`` (metres). ``turn``/``zoom`` change it by mouse drags or keys."""
+    """A camera on a sphere around the centre of the box ``lo``..``hi``: ``eye()`` from azimuth,
+    elevation (degrees) and ``distance`` (metres), at first the nearest that shows the whole box in a
+    view of ``aspect`` = width / height. ``turn``/``zoom`` change it by mouse drags or keys."""
 
-    def __init__(self, centre, radius, aspect):
-        self.centre = np.asarray(centre, dtype=np.float64)
+    def __init__(self, lo, hi, aspect):
+        self.lo, self.hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+        self.centre = 0.5 * (self.lo + self.hi)
         self.azimuth, self.elevation = AZIMUTH, ELEVATION
-        half = math.radians(FOV) / 2.0
-        half = min(half, math.atan(math.tan(half) * aspect))  # the narrower of the two angles
-        self.fit = radius / math.sin(half)
-        self.distance = self.fit
+        self.tan_v = math.tan(math.radians(FOV) / 2.0)
+        self.tan_h = self.tan_v * aspect
+        self.fit = self.distance = self.fitting_distance()
+
+    def _basis(self):
+        a, e = math.radians(self.azimuth), math.radians(self.elevation)
+        back = np.array([math.cos(e) * math.sin(a), math.sin(e), math.cos(e) * math.cos(a)])  # towards the eye
+        right = np.cross([0.0, 1.0, 0.0], back)
+        right /= np.linalg.norm(right)
+        return back, right, np.cross(back, right)
+
+    def fitting_distance(self, margin=1.08):
+        """The nearest eye distance at which every corner of the box is inside the view."""
+        back, right, up = self._basis()
+        corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64)
+        c = self.lo + corners * (self.hi - self.lo) - self.centre
+        need = c @ back + np.maximum(np.abs(c @ right) / self.tan_h, np.abs(c @ up) / self.tan_v)
+        return margin * float(need.max())
 
     def eye(self):
-        a, e = math.radians(self.azimuth), math.radians(self.elevation)
-        d = np.array([math.cos(e) * math.sin(a), math.sin(e), math.cos(e) * math.cos(a)])
-        return self.centre + self.distance * d
+        return self.centre + self.distance * self._basis()[0]
 
     def turn(self, d_azimuth, d_elevation):
         self.azimuth = (self.azimuth + d_azimuth) % 360.0
@@ -89,7 +103,7 @@ class GGUIView:
         lo, hi = frames.box_min, frames.box_max
         t_lo, t_hi = np.asarray(tank[0], dtype=np.float64), np.asarray(tank[1], dtype=np.float64)
         t_hi = np.minimum(t_hi, hi)  # the edges of the drawn region, not of the full wall height
-        self.orbit = Orbit(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), self.size[0] / self.size[1])
+        self.orbit = Orbit(np.maximum(lo, t_lo), t_hi, self.size[0] / self.size[1])
         self.centres = ti.Vector.field(3, ti.f32, shape=max(int(n), 1))
         self.rgb = ti.Vector.field(3, ti.f32, shape=max(int(n), 1))
         self.edges = ti.Vector.field(3, ti.f32, shape=24)
