@@ -128,8 +128,9 @@ class GGUIView:
         col = np.zeros_like(c)
         c[:m] = pos[show, :3]
         col[:m] = rgb[show] / 255.0
-        self.centres.from_numpy(c)
-        self.rgb.from_numpy(col)
+        with _quiet(self.ti):  # from_numpy's kernel warns of f64 -> f32 on an f32 backend
+            self.centres.from_numpy(c)
+            self.rgb.from_numpy(col)
         self.count = m
         self.range = (lo, hi)
         self.frames._spacing_for(pos, keep)
