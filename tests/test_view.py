@@ -185,14 +185,17 @@ def _xtest(display):
         return None
 
 
-def _preview_screenshot(display, tmp_path, scene, sets, name, then=None):
-    """Run ``scene --preview`` under ``display`` until it has drawn a few frames; return
-    (the preview window's (x, y, w, h), the screen image, the run's stdout, and what
-    ``then(xtest, window)`` returned, called after the screenshot while the run goes on)."""
+def _preview_screenshot(display, tmp_path, scene, sets, name, then=None, movie="none"):
+    """Run ``scene --preview`` under ``display`` (in ``tmp_path``) until it has drawn a few frames,
+    then quit it with q; return (the preview window's (x, y, w, h), the screen image, the run's
+    stdout, and what ``then(xtest, window)`` returned, called after the screenshot while the run
+    goes on). The run must end with exit code 0 and leave nothing behind in its working folder."""
     out = str(tmp_path / "pv")
-    cmd = [sys.executable, "-m", "taichi_mps", scene, "--preview", "--movie", "none", "--out-dir", out]
+    cmd = [sys.executable, "-m", "taichi_mps", scene, "--preview", "--movie", movie, "--out-dir", out]
     cmd += [a for s in sets for a in ("--set", s)] + ["--set", "end_time=60", "--frame-interval", "0.01"]
-    p = subprocess.Popen(cmd, env=_env(DISPLAY=display), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        cmd, env=_env(DISPLAY=display), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     csv = os.path.join(out, "probes.csv")
     try:
         deadline = time.time() + 180
@@ -217,6 +220,9 @@ def _preview_screenshot(display, tmp_path, scene, sets, name, then=None):
             p.kill()
             p.wait()
     assert wins, f"no window on the screen; stderr:\n{stderr}"
+    if xt is not None:  # quit with q: outputs written, exit 0
+        assert p.returncode == 0 and "quit from the preview" in stdout, (p.returncode, stderr[-2000:])
+    assert sorted(os.listdir(tmp_path)) == ["pv"]  # no imgui.ini from GGUI
     _save(img, name)
     return max(wins, key=lambda g: g[2] * g[3]), img, stdout, more
 
@@ -248,7 +254,6 @@ def test_slosh_preview_fits_a_1366x768_screen_and_shows_the_water(xvfb, tmp_path
     # the water fills about a third of the region drawn (0.36 m deep of 0.72 m + walls), in its lower half
     assert share > 0.2, share
     assert depth > 0.5, depth
-    assert "quit from the preview" in stdout or stdout
 
 
 def test_3d_preview_by_ggui_fits_and_shows_the_water(xvfb, tmp_path):
@@ -269,8 +274,12 @@ def test_3d_preview_by_ggui_fits_and_shows_the_water(xvfb, tmp_path):
         return before, screen.grab(xvfb)
 
     name = "preview_3d_1366x768.png"
-    win, img, stdout, turned = _preview_screenshot(xvfb, tmp_path, "dam_break_3d", sets, name, then=orbit)
+    movie = str(tmp_path / "pv" / "m.mp4")
+    win, img, stdout, turned = _preview_screenshot(xvfb, tmp_path, "dam_break_3d", sets, name, orbit, movie)
     assert "preview: 3D view by GGUI" in stdout, stdout
+    # one GGUI window a process (two crash Taichi 1.7.4): the preview has it, the movie the projection
+    assert "movie: 3D frames as the orthographic side view (the 3D preview has" in stdout, stdout
+    assert os.path.getsize(movie) > 0
     assert win[3] <= 0.9 * SCREEN[1] + 1 and win[2] <= 0.9 * SCREEN[0] + 1, win
     share, depth = _water_in_window(win, img, int(0.1 * win[3]))  # below the text panel
     assert share > 0.01, share

@@ -43,10 +43,13 @@ def movie_renderer(sim, size=None, region="water", color="pressure", view3d="aut
         if view3d == "projection":
             say("movie: 3D frames as the orthographic side view (--view3d projection)")
             return frames
-        try:
-            from .view3d import GGUIFrames
+        from .view3d import GGUIFrames, OneWindowOnly
 
+        try:
             ggui = GGUIFrames(frames, _tank(sim), len(sim.pos0))
+        except OneWindowOnly:
+            say("movie: 3D frames as the orthographic side view (the 3D preview has GGUI's one window)")
+            return frames
         except Exception as e:  # noqa: BLE001 - no Vulkan here: ti.ui.Window raises RuntimeError
             say(f"movie: GGUI cannot draw here ({_first_line(e)}); 3D frames as the orthographic side view")
             return frames

@@ -129,7 +129,7 @@ class Preview3D(Preview):
         sw, sh = screen_size() or FALLBACK_SIZE
         corner = (max(0, (sw - frames.width) // 2), max(0, (sh - frames.height) // 2))  # centred: all on screen
         size = (frames.width, frames.height)
-        self.view = GGUIView(frames, tank, size, n, show_window=True, title="taichi_mps 3D", pos=corner)
+        self.view = GGUIView(frames, tank, size, n, show_window=True, title="the 3D preview", pos=corner)
         super().__init__(frames.width, frames.height, gui=self.view.window, say=say, renderer=frames)
         self.t = 0.0
         self._cursor = None

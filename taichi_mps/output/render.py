@@ -42,8 +42,8 @@ MOVIE_MAX_SIZE = (640, 720)  # default movie frame: 640 wide, at most 720 high (
 
 
 def fit_size(ext, max_size):
-    """(W, H) of the smallest even-sized frame, header included, that shows a domain of extent
-    ``ext`` (metres, x and y) at its true aspect ratio as large as fits in ``max_size``."""
+    """(W, H) of the frame, header included, that shows a domain of extent ``ext`` (metres, x and y)
+    at its true aspect ratio as large as fits in ``max_size``; both even (H.264 needs it)."""
     max_w, max_h = int(max_size[0]), int(max_size[1])
     scale = min((max_w - 2 * _MARGIN) / ext[0], (max_h - HEADER - 2 * _MARGIN) / ext[1])
     W = int(np.ceil(ext[0] * scale - 1e-6)) + 2 * _MARGIN
@@ -59,9 +59,9 @@ def _even(v, cap):
 
 def drawn_box(pos, kinds, spacing, whole_tank=False):
     """(box_min, box_max) of the region a frame shows: the whole tank in x (and z), and in y from the
-    floor up to twice the water's initial height above its lowest particle (the run-up of a sloshing
-    or breaking wave seldom goes higher; the rest of a tall tank is empty), never above the walls.
-    ``whole_tank`` draws the walls' full height."""
+    floor up to twice the water's initial height above its lowest particle, never above the walls:
+    room for a wave as high again as the water, without the empty top of a tall tank (water that
+    goes higher is left out, and said). ``whole_tank`` draws the walls' full height."""
     pos = np.asarray(pos, dtype=np.float64)
     lo, hi = pos.min(axis=0) - spacing, pos.max(axis=0) + spacing
     fluid = pos[np.asarray(kinds) == FLUID]
@@ -124,10 +124,11 @@ class FrameRenderer:
 
     ``box_min``/``box_max``: the domain drawn (its true aspect ratio is kept).
     ``resolution``: ``(W, H)`` of the whole image including the 50 px header
-    (the domain is centred in it); ``None`` fits the frame to the domain. ``color``: ``"pressure"``, ``"speed"`` or ``"type"``.
-    ``max_size``: with ``resolution=None``, the frame is the largest that fits in ``(W, H)``
-    (default MOVIE_MAX_SIZE). Particles above ``box_max`` are not drawn; the first time fluid is
-    there, ``say`` (if given) is told once. ``value_range``: fixed ``(lo, hi)`` for the colour map; ``None`` uses
+    (the domain centred in it); ``None``: the largest frame of the domain's
+    aspect that fits in ``max_size`` (default MOVIE_MAX_SIZE). Particles above
+    ``box_max`` are not drawn; the first frame with fluid there is told to
+    ``say`` (if given). ``color``: ``"pressure"``, ``"speed"`` or ``"type"``.
+    ``value_range``: fixed ``(lo, hi)`` for the colour map; ``None`` uses
     ``0 .. running max`` of the 99th percentile of the fluid values seen so far
     (monotone, so colours do not flicker). ``spacing``: particle spacing in
     metres (sets the disc radius); ``None`` estimates it once from the first

@@ -197,22 +197,22 @@ class Runner:
             from .frames import movie_renderer, preview_window
             from .preview import Preview
 
+            # the preview first: in 3D it takes GGUI's one window (view3d.py), the movie the projection
+            view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say_view)
+            if self.preview:
+                preview = (
+                    self.preview
+                    if isinstance(self.preview, Preview)
+                    else preview_window(sim, self.preview_size, **view)
+                )
             # a Preview passed in without a renderer of its own shows the movie's frames
-            if self.movie_path or (isinstance(self.preview, Preview) and self.preview.renderer is None):
-                view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say_view)
+            if self.movie_path or (preview is not None and preview.renderer is None):
                 renderer = movie_renderer(sim, self.resolution, **view)
             if self.movie_path:
                 from .movie import MovieWriter
 
                 movie = MovieWriter(self.movie_path, fps=self.fps)
                 movie.__enter__()
-            if self.preview:
-                view = dict(region=self.region, color=self.color, view3d=self.view3d, say=self._say_view)
-                preview = (
-                    self.preview
-                    if isinstance(self.preview, Preview)
-                    else preview_window(sim, self.preview_size, **view)
-                )
             warnings, errors = start_check(sim)
             for w in warnings:
                 self.guards.warn("start", w)

@@ -6,17 +6,23 @@ lavapipe): the particles are copied into f32 fields of its own once a frame, nev
 Vulkan is missing, ``ti.ui.Window`` raises and the caller (frames.py) falls back to the orthographic
 projection of render.py.
 
+One GGUI window at a time: with two alive in one process Taichi 1.7.4 crashes (a segmentation fault
+when either is destroyed, or at exit), so a second GGUIView raises OneWindowOnly while the first is
+open, and the caller falls back to the projection for it.
+
 The camera orbits the centre of the drawn region: azimuth from +z towards +x, elevation above the
 horizon, and a distance that fits the region's bounding sphere in the view.
 """
 
 import contextlib
 import math
+import os
 
 import numpy as np
 
 from .render import FLUID, HEADER
 
+IMGUI_INI = "imgui.ini"
 FOV = 45.0  # GGUI's default vertical field of view [degrees]
 AZIMUTH, ELEVATION = 35.0, 25.0  # the movie's view: front-right, from above [degrees]
 BACKGROUND = (1.0, 1.0, 1.0)
@@ -81,6 +87,13 @@ def _quiet(ti):
         ti.set_logging_level(level)
 
 
+class OneWindowOnly(RuntimeError):
+    """A GGUI window is open already in this process."""
+
+
+_open_views = []  # the GGUIView whose window is open (at most one)
+
+
 class GGUIView:
     """A GGUI window (``show_window=False``: off-screen) that draws particle snapshots.
 
@@ -92,10 +105,16 @@ class GGUIView:
     def __init__(self, frames, tank, size, n, show_window=False, title="taichi_mps 3D", pos=(0, 0)):
         import taichi as ti
 
+        if _open_views:
+            raise OneWindowOnly(f"a GGUI window is open already ({_open_views[0].title}); Taichi takes one at a time")
         self.ti = ti
         self.frames = frames
+        self.title = title
         self.size = (int(size[0]), int(size[1]))
+        # GGUI's Dear ImGui saves its window layout to ./imgui.ini: removed again on close if it is new
+        self._ini = None if os.path.exists(IMGUI_INI) else os.path.abspath(IMGUI_INI)
         self.window = ti.ui.Window(title, self.size, show_window=show_window, vsync=False, pos=tuple(pos))
+        _open_views.append(self)
         self.scene = self.window.get_scene()
         self.canvas = self.window.get_canvas()
         self.camera = ti.ui.Camera()
@@ -164,10 +183,15 @@ class GGUIView:
         return np.ascontiguousarray(rgb.transpose(1, 0, 2))
 
     def close(self):
+        if self not in _open_views:
+            return
+        _open_views.remove(self)
         try:
             self.window.destroy()
         except Exception:  # noqa: BLE001 - a window the user closed already
             pass
+        if self._ini and os.path.exists(self._ini):
+            os.remove(self._ini)
 
 
 class GGUIFrames:
@@ -177,7 +201,9 @@ class GGUIFrames:
     def __init__(self, frames, tank, n):
         self.frames = frames
         self.width, self.height = frames.width, frames.height
-        self.view = GGUIView(frames, tank, (frames.width, frames.height - HEADER), n, show_window=False)
+        self.view = GGUIView(
+            frames, tank, (frames.width, frames.height - HEADER), n, show_window=False, title="the movie's frames"
+        )
 
     def render(self, pos, ptype=None, values=None, t=0.0):
         self.view.load(pos, ptype, values)
