@@ -7,7 +7,7 @@ Vulkan is missing, ``ti.ui.Window`` raises and the caller (frames.py) falls back
 projection of render.py.
 
 One GGUI window at a time: with two alive in one process Taichi 1.7.4 crashes (a segmentation fault
-when either is destroyed, or at exit), so a second GGUIView raises OneWindowOnly while the first is
+when either is destroyed, or at exit; they share one ImGui context, taichi-dev/taichi#7784), so a second GGUIView raises OneWindowOnly while the first is
 open, and the caller falls back to the projection for it.
 
 The camera orbits the centre of the drawn region: azimuth from +z towards +x, elevation above the
