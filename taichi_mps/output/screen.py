@@ -14,6 +14,7 @@ import numpy as np
 
 FALLBACK_SIZE = (1366, 768)  # the smallest common laptop screen: a window that fits it fits most
 SCREEN_SHARE = 0.9  # the preview window takes at most this share of the screen's width and height
+MIN_WINDOW = 200  # px: below this a window shows nothing useful, whatever the screen says
 
 
 def _x11():
@@ -96,7 +97,7 @@ def screen_size(display=None):
 def window_limit(display=None):
     """The largest preview window (width, height) for this screen: SCREEN_SHARE of it."""
     w, h = screen_size(display) or FALLBACK_SIZE
-    return int(SCREEN_SHARE * w), int(SCREEN_SHARE * h)
+    return max(int(SCREEN_SHARE * w), MIN_WINDOW), max(int(SCREEN_SHARE * h), MIN_WINDOW)
 
 
 def windows(display=None):
