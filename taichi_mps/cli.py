@@ -73,7 +73,34 @@ def parser():
         default=None,
         help="simulated seconds between frames (default: the scene's frame_interval)",
     )
-    ap.add_argument("--resolution", default=None, help="movie size WxH (default 640 wide, tank aspect)")
+    ap.add_argument(
+        "--movie-size",
+        "--resolution",
+        dest="movie_size",
+        default=None,
+        metavar="WxH",
+        help="movie frame size in pixels (default: the drawn region at most 640 x 720)",
+    )
+    ap.add_argument(
+        "--preview-size",
+        default=None,
+        metavar="WxH",
+        help="preview window size in pixels (default: the drawn region at most 90%% of the screen)",
+    )
+    ap.add_argument(
+        "--view-region",
+        default=None,
+        choices=("water", "tank"),
+        help="what the movie and preview show: water (default), up to twice the water's height; tank: the walls' "
+        "full height",
+    )
+    ap.add_argument(
+        "--view3d",
+        default=None,
+        choices=("auto", "projection"),
+        help="3D movie and preview: auto (default) draws with GGUI where Vulkan runs, else the orthographic "
+        "side view; projection: always the side view",
+    )
     ap.add_argument(
         "--color",
         choices=("pressure", "speed", "type"),
@@ -125,16 +152,15 @@ def _parse_sets(items):
     return out
 
 
-def _parse_resolution(text):
+def _parse_size(text, option):
     if text is None:
         return None
+    from .output.frames import parse_size
+
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        if w < 16 or h < 16:
-            raise ValueError
-        return w, h
-    except ValueError:
-        raise _BadInput(f"--resolution {text}: write WxH with both at least 16, e.g. 1280x720") from None
+        return parse_size(text, option)
+    except ValueError as e:
+        raise _BadInput(str(e)) from None
 
 
 def _parse_interval(text):
@@ -165,7 +191,15 @@ def _next_part(movie):
 #: the output options of the command line and their defaults; a restart takes those not given from
 #: its run (the checkpoint's "outputs", written by the Runner)
 OUTPUT_DEFAULTS = dict(
-    fps=30, frame_interval=None, resolution=None, color="pressure", vtu=0, npz=0, checkpoint_interval="auto"
+    fps=30,
+    frame_interval=None,
+    movie_size=None,
+    color="pressure",
+    view_region="water",
+    view3d="auto",
+    vtu=0,
+    npz=0,
+    checkpoint_interval="auto",
 )
 
 
@@ -178,7 +212,7 @@ def _restart_outputs(args, meta, scene):
         value = run.get(name)
         if getattr(args, name) is not None or value is None:
             continue
-        if name == "resolution":
+        if name == "movie_size":
             value = "x".join(str(int(v)) for v in value)
         elif name == "checkpoint_interval":  # 0: only the final one, as auto gives for a short run
             value = f"{float(value):g}" if float(value) > 0 else None
@@ -243,7 +277,8 @@ def _main(argv):
     try:
         args = ap.parse_args(argv)
         sets = _parse_sets(args.sets)
-        resolution = _parse_resolution(args.resolution)
+        _parse_size(args.movie_size, "--movie-size")  # refused before anything runs; parsed again below
+        preview_size = _parse_size(args.preview_size, "--preview-size")
     except _BadInput as e:
         return bad(str(e))
     if args.list:
@@ -317,7 +352,7 @@ def _main(argv):
     for name, default in OUTPUT_DEFAULTS.items():
         if getattr(args, name) is None:
             setattr(args, name, default)
-    resolution = _parse_resolution(args.resolution)
+    resolution = _parse_size(args.movie_size, "--movie-size")
     interval = _parse_interval(args.checkpoint_interval)
     out_dir = args.out_dir or os.path.join("out", scene.name)
     if args.movie is None and resumed is not None:
@@ -378,6 +413,9 @@ def _main(argv):
         vtu_every=args.vtu,
         npz_every=args.npz,
         preview=args.preview,
+        preview_size=preview_size,
+        region=args.view_region,
+        view3d=args.view3d,
         checkpoint_interval=interval,
         resume=resumed,
     )

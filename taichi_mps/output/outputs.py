@@ -169,35 +169,29 @@ class FrameFields(Every):
 
 
 class Frames(Every):
-    """Movie frames and the preview window: case 0 drawn every frame interval (render.py), added to
-    the movie (movie.py) and shown in the preview (preview.py)."""
+    """Movie frames and the preview window: case 0 drawn every frame interval and added to the movie
+    (movie.py) and shown in the preview (preview.py); which renderer draws them, and how large, is
+    frames.py's choice (the preview first: in 3D it takes GGUI's one window, the movie the projection)."""
 
     def __init__(self, sim, fields, every, movie_path=None, fps=30, resolution=None, color="pressure", preview=None,
-                 say=print, frames=0):  # fmt: skip
-        from .render import FrameRenderer
+                 preview_size=None, region="water", view3d="auto", say=print, frames=0):  # fmt: skip
+        from .frames import movie_renderer, preview_window
+        from .preview import Preview
 
         self.sim, self.fields, self.every = sim, fields, every
         self.count = int(frames)  # movie frames written, over restarts too
         self.seconds = 0.0  # wall time spent drawing and encoding
-        self.movie = self.preview = None
-        pos0 = sim.pos0[sim.case0 == 0]
-        self.renderer = FrameRenderer(
-            pos0.min(axis=0) - sim.D,
-            pos0.max(axis=0) + sim.D,
-            resolution=resolution,
-            color=color,
-            dim=sim.dim,
-            spacing=sim.D,
-        )
+        self.movie = self.preview = self.renderer = None
+        view = dict(region=region, color=color, view3d=view3d, say=say)
+        if preview:
+            self.preview = preview if isinstance(preview, Preview) else preview_window(sim, preview_size, **view)
+        # a Preview passed in without a renderer of its own shows the movie's frames
+        if movie_path or (self.preview is not None and self.preview.renderer is None):
+            self.renderer = movie_renderer(sim, resolution, **view)
         if movie_path:
             from .movie import MovieWriter
 
             self.movie = MovieWriter(movie_path, fps=fps)
-        if preview:
-            from .preview import Preview
-
-            r = self.renderer
-            self.preview = preview if isinstance(preview, Preview) else Preview(r.width, r.height, say=say)
 
     def start(self):
         self.write(0)
@@ -205,18 +199,20 @@ class Frames(Every):
     def write(self, k):
         t0 = time.perf_counter()
         sim = self.sim
-        img = self.renderer.render(
+        snapshot = (
             sim.positions(case=0),
             sim.kinds(case=0),
             {"pressure": self.fields.pressure(), "speed": np.linalg.norm(sim.velocities(case=0), axis=1)},
-            sim.t,
         )
+        img = self.renderer.render(*snapshot, sim.t) if self.renderer is not None else None
         if self.movie is not None:
             self.movie.add(img)
             self.count += 1
         self.seconds += time.perf_counter() - t0
-        if self.preview is not None:
+        if self.preview is not None and self.preview.renderer is None:
             self.preview.show(img, sim.t)
+        elif self.preview is not None:
+            self.preview.draw(*snapshot, sim.t)
 
     @property
     def paused_seconds(self):
@@ -227,6 +223,8 @@ class Frames(Every):
             self.movie.close()
         if self.preview is not None:
             self.preview.close()
+        if self.renderer is not None:
+            self.renderer.close()
 
 
 class Snapshots(Output):

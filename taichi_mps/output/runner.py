@@ -98,6 +98,9 @@ class Runner:
         preview=False,
         checkpoint_interval=None,
         resume=None,
+        preview_size=None,
+        region="water",
+        view3d="auto",
     ):
         self.sim = sim
         self.out_dirs = [out_dirs] if isinstance(out_dirs, str) else list(out_dirs)
@@ -119,6 +122,8 @@ class Runner:
         self.iterations = []  # per step: array (n_cases,)
         self.residuals = []
         self.preview = preview  # True: open a ti.GUI window (or pass a preview.Preview)
+        # frames.py: preview window size (W, H) or None (fit the screen), region drawn, 3D renderer
+        self.preview_size, self.region, self.view3d = preview_size, region, view3d
         self.bar = None
         self.guards = Guards(sim, warn=self._say_err)
         self.status = "running"
@@ -163,6 +168,11 @@ class Runner:
 
     def _say_err(self, line):
         self._say(line, sys.stderr)
+
+    def _say_view(self, line):
+        """Which renderer draws the frames, and notes on what they leave out (not with quiet)."""
+        if not self.quiet:
+            self._say(line)
 
     def record_probes(self):
         """A row of probes.csv per case now; returns the values (per case, a list)."""
@@ -262,7 +272,10 @@ class Runner:
                     resolution=self.resolution,
                     color=self.color,
                     preview=self.preview,
-                    say=self._say,
+                    preview_size=self.preview_size,
+                    region=self.region,
+                    view3d=self.view3d,
+                    say=self._say_view,
                     frames=self._resumed.get("frames", 0),
                 )
             )
@@ -369,8 +382,10 @@ class Runner:
         return dict(
             fps=self.fps,
             frame_interval=self.frame_interval,
-            resolution=list(self.resolution) if self.resolution else None,
+            movie_size=list(self.resolution) if self.resolution else None,
             color=self.color,
+            view_region=self.region,
+            view3d=self.view3d,
             vtu=self.vtu_every,
             npz=self.npz_every,
             checkpoint_interval=self.checkpoint_interval if self.checkpoint_interval >= 0 else None,
