@@ -241,7 +241,7 @@ def _main(argv):
     ):
         return bad(f"--movie {args.movie}: the file must end in .mp4 or .gif (or use --movie none)")
 
-    from .core.backend import ARCHS, BackendError
+    from .backend import ARCHS, BackendError
     from .core.scene import SceneError, load_scene
 
     if args.arch not in ARCHS:

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 import taichi_mps as tm
-from taichi_mps.core import backend
+from taichi_mps import backend
 from taichi_mps.core.particles import FLUID
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

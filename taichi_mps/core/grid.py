@@ -20,7 +20,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from . import backend
+from .. import backend
 from .particles import DUMMY, LOST
 
 UP = 1  # the vertical axis (gravity is along −y): the domain is open that way

@@ -24,9 +24,9 @@ import time
 import numpy as np
 import taichi as ti
 
+from .. import backend
+from ..backend import not_finite
 from ..solvers import PressureSystem, make_solver
-from . import backend
-from .backend import not_finite
 from .grid import NeighbourGrid
 from .operators import MPSOperators
 from .particles import DUMMY, FLUID, LOST, WALL

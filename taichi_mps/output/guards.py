@@ -30,7 +30,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from ..core.backend import not_finite  # noqa: F401 - re-exported for the guard scan
+from ..backend import not_finite  # noqa: F401 - re-exported for the guard scan
 from ..core.particles import FLUID
 from ..core.scene import GUARD_DEFAULTS
 from ..core.weight import weight_np

@@ -24,7 +24,7 @@ def cg_solver(system, pressure, preconditioner="jacobi", omega=1.5, tau=0.97, va
         raise ValueError(f"preconditioner {preconditioner}: use jacobi, ssor or mic")
     if variant not in ("eisenstat", "classic"):
         raise ValueError(f"ssor variant {variant}: use eisenstat or classic")
-    from ..core import backend
+    from .. import backend
 
     if preconditioner != "jacobi" and not backend.serial_loops():
         preconditioner = "jacobi"

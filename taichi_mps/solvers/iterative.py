@@ -10,7 +10,7 @@ of ``unroll``); the last block may take a case up to ``unroll − 1`` iterations
 import numpy as np
 import taichi as ti
 
-from ..core import backend
+from .. import backend
 
 
 @ti.data_oriented

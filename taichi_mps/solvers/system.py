@@ -14,7 +14,7 @@ the solvers keep every reduction, step length and convergence test per case.
 import numpy as np
 import taichi as ti
 
-from ..core import backend
+from .. import backend
 
 
 @ti.data_oriented

@@ -634,7 +634,7 @@ def _cases_of(args, module, scene_name):
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    from ..core.backend import ARCHS
+    from ..backend import ARCHS
     from ..core.scene import SceneError, load_scene_module
     from ..output.runner import write_json_atomic
     from . import sweep_results
