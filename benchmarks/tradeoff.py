@@ -105,8 +105,6 @@ def grid(name):
         _pt(alpha=0.0),
         _pt(alpha=5e-9),
         _pt(re_laplacian_over_D=4.0),
-        _pt(source="mixed"),
-        _pt(gradient="cmps"),
     ]
     # combinations that could sit on the front
     for d in (0.016, 0.012, 0.008, 0.006, 0.004):

@@ -105,7 +105,7 @@ def test_neighbour_grid_matches_brute_force():
     assert sim.grid.neighbour_sets() == brute_force_neighbours(new, sim.grid.cutoff, skip=(kinds == tm.DUMMY))
 
 
-@pytest.mark.parametrize("gradient", ["stabilized", "cmps"])
+@pytest.mark.parametrize("gradient", ["stabilized", "plain"])
 def test_correction_with_stored_weights_equals_the_gradient_model(scene_path, gradient):
     """The correction reuses the pair weights stored by assemble(); on a disordered flow (walls,
     dummies, free surface) its velocity change equals −(Δt/ρ) times the gradient model evaluated
@@ -123,31 +123,11 @@ def test_correction_with_stored_weights_equals_the_gradient_model(scene_path, gr
     sim.pres.from_numpy(P)
     g = ti.Vector.field(2, sim.real, sim.n)
     fluid = sim.kind.to_numpy() == tm.FLUID
-    if gradient == "stabilized":
-        sim.apply_gradient(sim.pres, g, True)
-        expect = -sim.dt / sim.rho * g.to_numpy()
-    else:  # the CMPS pair terms: the same sums from numpy over the lists
-        x, nbr, npres = sim.x.to_numpy(), sim.grid.nbr.to_numpy(), sim.grid.npres.to_numpy()
-        carries = sim.kind.to_numpy() != tm.DUMMY
-        pmin = P.copy()
-        for i in np.nonzero(carries)[0]:
-            js = nbr[i, : npres[i]]
-            near = js[np.linalg.norm(x[js] - x[i], axis=1) < sim.re]
-            pmin[i] = min(P[i], P[near].min()) if len(near) else P[i]
-        expect = np.zeros_like(x)
-        for i in np.nonzero(fluid)[0]:
-            js = nbr[i, : npres[i]]
-            r = x[js] - x[i]
-            d = np.linalg.norm(r, axis=1)
-            w = np.where(d < sim.re, sim.re / d - 1.0, 0.0)
-            t = ((P[i] - pmin[i]) + (P[js] - pmin[js])) * w / d**2
-            expect[i] = -sim.dt / sim.rho * sim.grad_coef * (t[:, None] * r).sum(0)
+    sim.apply_gradient(sim.pres, g, gradient == "stabilized")
+    expect = -sim.dt / sim.rho * g.to_numpy()
     sim.correct(sim.dt)
     got = sim.dv.to_numpy()
-    if gradient == "stabilized":
-        np.testing.assert_array_equal(got[fluid], expect[fluid])
-    else:
-        np.testing.assert_allclose(got[fluid], expect[fluid], rtol=1e-10, atol=1e-12 * np.abs(expect).max())
+    np.testing.assert_array_equal(got[fluid], expect[fluid])
     with pytest.raises(RuntimeError, match="assemble"):
         sim.correct(sim.dt)  # the particles moved: the stored weights are stale
     for move in (lambda: sim.explicit(sim.dt), lambda: sim.collide(sim.dt), sim.reorder):

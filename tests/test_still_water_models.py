@@ -3,8 +3,6 @@
 * ``number_density_rate`` (HS / ECS source): Dn/Dt = Σ w'(r) e·(u_j − u_i); for u = ε r (uniform
   dilation) it is ε Σ w'(r) r = −ε n¹ on a full neighbourhood, n¹ = lattice_gradient_norm; for a
   uniform translation it is 0; and it is the time derivative of n (finite difference of positions).
-* ``gradient_symmetric``: exact for a linear field on a full lattice; its pair terms cancel in sum
-  (momentum), and (n¹/d) ⟨∇P⟩_i = Σ_k P_k ∂n_k/∂r_i (finite difference of n).
 * ``concentration_gradient`` (shifting): zero on a full lattice, pointing into the fluid at the edge.
 * ``dynamic_stabilization``: off beyond r_DS; for one approaching pair the missing relative velocity.
 * the hyperviscosity term: −ν₄⟨∇²⟩⟨∇²⟩u of u_x = x⁴ is −24 ν₄ in the deep interior (the model is exact
@@ -72,35 +70,6 @@ def test_number_density_rate_on_lattice(weight, lattice):
         nd.append(sim.number_density())
     sim.x.from_numpy(x)
     np.testing.assert_allclose(rate[interior], ((nd[0] - nd[1]) / (2 * h))[interior], rtol=1e-4, atol=1e-6 / sim.D)
-
-
-@pytest.mark.parametrize("lattice", ["hex", "square"])
-def test_symmetric_gradient_exact_and_adjoint(lattice):
-    sim, x, interior = lattice_sim(lattice=lattice)
-    f = ti.field(sim.real, sim.n)
-    g = ti.Vector.field(2, sim.real, sim.n)
-    a = np.array([3.0, -2.0])
-    f.from_numpy(x @ a + 5.0)
-    sim.apply_gradient_symmetric(f, g)
-    np.testing.assert_allclose(g.to_numpy()[interior], np.broadcast_to(a, (interior.sum(), 2)), rtol=1e-9)
-    # (n¹/d) ⟨∇P⟩_i = ∂/∂r_i Σ_k P_k n_k : finite difference of the positions of particle i
-    rng = np.random.default_rng(3)
-    P = rng.uniform(0, 1, sim.n)
-    f.from_numpy(P)
-    sim.apply_gradient_symmetric(f, g)
-    i = int(np.nonzero(interior)[0][len(np.nonzero(interior)[0]) // 2])
-    h = 1e-7 * sim.D
-    for axis in range(2):
-        vals = []
-        for sgn in (1, -1):
-            y = x.copy()
-            y[i, axis] += sgn * h
-            sim.x.from_numpy(y)
-            sim.assemble(sim.dt)
-            vals.append(float(P @ sim.number_density()))
-        sim.x.from_numpy(x)
-        fd = (vals[0] - vals[1]) / (2 * h)
-        assert g.to_numpy()[i, axis] * sim.n1 / 2 == pytest.approx(fd, rel=1e-4, abs=1e-6 / sim.D)
 
 
 def test_concentration_gradient_on_lattice():

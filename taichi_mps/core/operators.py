@@ -96,48 +96,6 @@ class MPSOperators:
         return self.grad_coef * g
 
     @ti.func
-    def gradient_cmps(self, f, fmin, i, stored: ti.template()):
-        """Corrected MPS: (d/n⁰) Σ_j ((f_i + f_j) − (f̂_i + f̂_j)) (r_j − r_i) w / r_ij² — the pair terms
-        are antisymmetric, so pressure forces conserve momentum (Khayyer & Gotoh 2008)."""
-        g = ti.Vector.zero(self.real, self.dim)
-        xi, ci = self.x[i], f[i] - fmin[i]
-        for k in range(self.grid.npres[i]):
-            j = self.grid.nbr[i, k]
-            rij = self.x[j] - xi
-            g += (ci + (f[j] - fmin[j])) * rij * self.w_over_r2(i, k, rij, stored)
-        return self.grad_coef * g
-
-    @ti.func
-    def gradient_symmetric(self, f, i):
-        """The adjoint of the number density (energy-consistent, cf. Suzuki et al. 2007's Hamiltonian MPS
-        and SPH's symmetric form):  ⟨∇f⟩_i = (d/n¹) Σ_j (f_i + f_j)(−w'(r_ij)) e_ij  over every kind
-        (f = 0 at dummies and surface particles), n¹ = Σ (−w' r) on the lattice (weight.lattice_gradient_norm),
-        e_ij = (r_j − r_i)/r_ij. (d/n¹)⁻¹ ⟨∇P⟩_i = Σ_k P_k ∂n_k/∂r_i: the pressure force is the
-        gradient of Σ_k P_k n_k, so the linearised step is symmetric (no growing oscillation from a
-        gradient that is not the transpose of ∂n/∂r). Exact for linear f on a full lattice; pair
-        terms antisymmetric (momentum conserved)."""
-        g = ti.Vector.zero(self.real, self.dim)
-        xi, fi = self.x[i], f[i]
-        for k in range(self.grid.nnbr[i]):
-            j = self.grid.nbr[i, k]
-            rij = self.x[j] - xi
-            r = rij.norm()
-            rs = ti.select(r > 0, r, 1)
-            g -= (fi + f[j]) * weight_derivative(r, self.re, self.weight_code) * rij / rs
-        return self.sym_coef * g
-
-    @ti.func
-    def divergence(self, f, i):
-        """⟨∇·u⟩_i = (d/n⁰) Σ_j (u_j − u_i)·(r_j − r_i) w / r_ij²."""
-        s = ti.cast(0, self.real)
-        fi, xi = f[i], self.x[i]
-        for k in range(self.grid.npres[i]):
-            j = self.grid.nbr[i, k]
-            rij = self.x[j] - xi
-            s += (f[j] - fi).dot(rij) * self.w_over_r2(i, k, rij, False)
-        return self.grad_coef * s
-
-    @ti.func
     def number_density_rate_stored(self, u, i):
         """number_density_rate from the pair weights stored by the last assemble (``pair_w``), for
         the standard weight: w' = −r_e/r² and r = r_e/(w + 1), so w'(r) e·Δu = −(w + 1)³ (r_ij·Δu)/r_e²
@@ -230,12 +188,6 @@ class MPSOperators:
                 if ti.static(stabilized):
                     base = self.neighbourhood_min(f, i)
                 out[i] = self.gradient(f, i, base, False)
-
-    @ti.kernel
-    def apply_gradient_symmetric(self, f: ti.template(), out: ti.template()):
-        for i in range(self.n):
-            if self.carries_pressure(i):
-                out[i] = self.gradient_symmetric(f, i)
 
     @ti.kernel
     def apply_number_density_rate(self, u: ti.template(), out: ti.template()):

@@ -35,9 +35,8 @@ NUMERICS = {
     "weight": "standard",  # standard: r_e/r - 1, linear: (r_e - r)/r_e
     "beta": 0.97,  # free surface where n* < beta n0
     "gamma": 0.2,  # relaxation of the PPE source term (MPS-Basic: 0.2)
-    "source": "hs",  # PPE source: hs (the default, see below), density gamma (n* - n0)/n0 (MPS-Basic's), or
-    # mixed (the divergence of u* plus mixed_gamma x density); the defaults from docs/hydrostatics.md
-    "mixed_gamma": 0.05,  # weight of the density term in the mixed source (Tanaka & Masunaga 2010)
+    "source": "hs",  # PPE source: hs (the default, see below), density gamma (n* - n0)/n0 (MPS-Basic's)
+    # or ecs; the defaults from docs/hydrostatics.md
     # source hs: (rho/(n0 dt)) Dn*/Dt (Khayyer & Gotoh 2009) + hs_gamma x density;
     # ecs: hs + the error-compensating terms of Khayyer & Gotoh 2011 (simulation.py)
     "hs_gamma": 0.0,  # weight of the density term (rho/dt^2)(n* - n0)/n0 added to the hs source
@@ -67,9 +66,7 @@ NUMERICS = {
     "lattice": "auto",  # initial particle lattice, one particle per D^d: hex (2D triangular; the square
     # lattice is unstable in still water, see docs/hydrostatics.md), square
     # (cubic); auto = hex in 2D, square in 3D
-    "gradient": "stabilized",  # stabilized (phi_hat = neighbourhood min of P), plain (phi_hat = P_i), or
-    # cmps: (P_i + P_j) - (Pmin_i + Pmin_j), momentum-conserving (Khayyer & Gotoh 2008)
-    # symmetric: (d/n1) sum (P_i + P_j)(-w') e_ij, the transpose of dn/dr (operators.py)
+    "gradient": "stabilized",  # stabilized (phi_hat = neighbourhood min of P) or plain (phi_hat = P_i)
     "clamp_negative": True,  # negative pressures set to 0 after the solve
     "collision": True,  # particle-collision correction (MPS-Basic)
     "collision_distance": 0.75,  # ... for pairs closer than this fraction of D (MPS-Basic: 0.5, made for
@@ -87,9 +84,6 @@ NUMERICS = {
     # at the centres), 0.5: the surface at the top of the particles' cells (simulation.py _surface_pressure)
     "hyperviscosity": 0.005,  # c4 of a -nu4 lap(lap u) term in the explicit step, nu4 = c4 D^4/dt (0: off;
     # simulation.py _explicit): damps lattice-scale modes only (0.01 damps sloshing at 1.3 omega1)
-    "settle_time": 0.0,  # damped settling before t = 0 [s] (0: off; for scenes that start at rest in
-    # equilibrium: still water, sloshing), Simulation.settle
-    "settle_damping": 0.02,  # ... velocity damping per settling step: u <- (1 - settle_damping) u
     "rho": 1000.0,  # density [kg/m^3]
     "g": 9.81,  # gravity [m/s^2], along -y
     "probe_interval": 0.01,  # simulated seconds between probe records
@@ -105,11 +99,11 @@ NUMERICS.update(GUARD_DEFAULTS)  # run-time guard thresholds (guards.py: Courant
 CHOICES = {
     "weight": ("standard", "linear"),
     "solver": ("cg", "jacobi"),
-    "source": ("density", "mixed", "hs", "ecs"),
+    "source": ("density", "hs", "ecs"),
     "preconditioner": ("auto", "jacobi", "ssor", "mic", "mg"),
     "mg_smoother": ("auto", "gs", "jacobi"),
     "lattice": ("auto", "square", "hex"),
-    "gradient": ("stabilized", "plain", "cmps", "symmetric"),
+    "gradient": ("stabilized", "plain"),
 }
 
 
@@ -461,8 +455,6 @@ class Scene:
             raise SceneError(f"ds_restore={p.ds_restore}: use 0 <= ds_restore <= 1 (default 0.5)")
         if not 0 <= p.shifting <= 0.5:
             raise SceneError(f"shifting={p.shifting}: use 0 <= shifting <= 0.5 (0: off)")
-        if p.settle_time < 0 or not 0 <= p.settle_damping < 1:
-            raise SceneError("settle_time must be >= 0 and 0 <= settle_damping < 1")
         if not 0 <= p.hyperviscosity <= 0.1:
             raise SceneError(
                 f"hyperviscosity={p.hyperviscosity}: use 0 <= hyperviscosity <= 0.1 (nu4 = c4 D^4/dt; "
@@ -470,8 +462,6 @@ class Scene:
             )
         if not 0 <= p.split_min_density <= 1:
             raise SceneError(f"split_min_density={p.split_min_density}: use 0 <= split_min_density <= 1 (default 0.5)")
-        if p.pressure_split and p.gradient == "cmps":
-            raise SceneError("pressure_split works with gradient=stabilized, plain or symmetric, not cmps")
         if p.hs_gamma < 0:
             raise SceneError(f"hs_gamma={p.hs_gamma}: must be >= 0")
         for key, choices in CHOICES.items():

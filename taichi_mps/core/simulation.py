@@ -31,11 +31,9 @@ from .grid import NeighbourGrid
 from .operators import MPSOperators
 from .particles import DUMMY, FLUID, LOST, WALL
 from .weight import (
-    lattice_gradient_norm,
     lattice_reference,
     lattice_surface_gradient,
     weight_code,
-    weight_derivative,
 )
 
 SKIN = 0.3  # neighbour-list skin, in D: lists built at r* stay valid through the correction
@@ -53,7 +51,6 @@ BATCH_SHARED = (
     "gamma",
     "alpha",
     "source",
-    "mixed_gamma",
     "hs_gamma",
     "ds",
     "ds_distance",
@@ -64,8 +61,6 @@ BATCH_SHARED = (
     "surface_depth",
     "split_min_density",
     "split_surface_plain",
-    "settle_time",
-    "settle_damping",
     "preconditioner",
     "ssor_omega",
     "mic_tau",
@@ -146,15 +141,10 @@ class Simulation(MPSOperators):
         self.lap_coef = 2.0 * self.dim / (self.lam_lap * self.n0_lap)
         self.cutoff = max(self.re, self.re_lap) + SKIN * self.D
         self.grad_coef = float(self.dim) / self.n0
-        self.n1 = lattice_gradient_norm(self.D, self.re, self.dim, self.weight_code, self.lattice)
-        self.sym_coef = float(self.dim) / self.n1  # gradient=symmetric
         self.gravity = [0.0] * self.dim
         self.gravity[1] = -float(p.g)
         self.beta, self.gamma, self.alpha = float(p.beta), float(p.gamma), float(p.alpha)
-        self.stabilized = p.gradient in ("stabilized", "cmps")
-        self.cmps = p.gradient == "cmps"
-        self.symmetric = p.gradient == "symmetric"
-        self.mixed = p.source == "mixed"
+        self.stabilized = p.gradient == "stabilized"
         self.source = p.source
         self.hs_gamma = float(p.hs_gamma)
         self.ds = bool(p.ds)
@@ -168,7 +158,6 @@ class Simulation(MPSOperators):
         self.surface_delta = float(p.surface_depth) * float(s0.lattice_step()[1])
         self.surface_c = 0.9 * lattice_surface_gradient(self.D, self.re, self.dim, self.weight_code, self.lattice)
         self.split_surface_plain = bool(p.split_surface_plain)
-        self.mixed_gamma = float(p.mixed_gamma)
         self.clamp = bool(p.clamp_negative)
         self.collision_dist = float(p.collision_distance) * self.D
         self.collision_k = (1.0 + float(p.restitution)) * 0.5
@@ -193,9 +182,6 @@ class Simulation(MPSOperators):
         self.last_iterations = np.zeros(self.n_cases, np.int32)
         self.last_residual = np.zeros(self.n_cases)
         self.grid.build()
-        self.settle_steps = int(round(float(p.settle_time) / self.dt))
-        if self.settle_steps > 0:
-            self.settle(self.settle_steps, float(p.settle_damping))
         self.setup_seconds = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ set-up
@@ -246,7 +232,6 @@ class Simulation(MPSOperators):
         self.dv = ti.Vector.field(d, real, n)
         self.dv2 = ti.Vector.field(d, real, n)  # scratch: DS, shifting
         self.pres = ti.field(real, n)
-        self.pmin = ti.field(real, n)
         self.ptot = ti.field(real, n)  # pressure_split: the total pressure P_h + p'
         self.psurf = ti.field(real, n)  # Dirichlet value of the total P on free-surface fluid (surface_depth)
         self.href = ti.field(real, nc)  # ... the level of P_h = 0 per case
@@ -503,10 +488,7 @@ class Simulation(MPSOperators):
                 self.system.ncol[i] = m
                 self.system.diag[i] = diag + self.rho * self.alpha / (dt * dt)
                 dens = self.rho / (dt * dt) * (self.nd[i] - self.n0) / self.n0
-                if ti.static(self.mixed):
-                    div = self.divergence(self.v, i)
-                    self.system.b[i] = (1 - self.mixed_gamma) * (-self.rho / dt) * div + self.mixed_gamma * dens
-                elif ti.static(self.source == "hs" or self.source == "ecs"):
+                if ti.static(self.source == "hs" or self.source == "ecs"):
                     # HS (Khayyer & Gotoh 2009): b = (ρ/(n⁰Δt)) Dn*/Dt, Dn/Dt from the pair velocities
                     # (operators.number_density_rate), + hs_gamma (ρ/Δt²)(n* − n⁰)/n⁰
                     rate = self.number_density_rate_stored(self.v, i) / self.n0  # (Dn*/Dt)/n⁰
@@ -564,25 +546,13 @@ class Simulation(MPSOperators):
                 if ti.static(self.clamp):
                     if self.pres[i] < 0:
                         self.pres[i] = 0
-            if ti.static(self.cmps):  # the pair terms need P̂ of both particles: one loop for P̂
-                ti.loop_config(serialize=self.serial)
-                for i in range(self.n):
-                    pm = self.pres[i]
-                    if self.carries_pressure(i):
-                        pm = self.neighbourhood_min(self.pres, i)
-                    self.pmin[i] = pm
             ti.loop_config(serialize=self.serial)
             for i in range(self.n):
                 if self.kind[i] == FLUID:
-                    if ti.static(self.cmps):
-                        self.dv[i] = -dt / self.rho * self.gradient_cmps(self.pres, self.pmin, i, True)
-                    elif ti.static(self.symmetric):
-                        self.dv[i] = -dt / self.rho * self.gradient_symmetric(self.pres, i)
-                    else:
-                        pm = self.pres[i]
-                        if ti.static(self.stabilized):
-                            pm = self.neighbourhood_min(self.pres, i)
-                        self.dv[i] = -dt / self.rho * self.gradient(self.pres, i, pm, True)
+                    pm = self.pres[i]
+                    if ti.static(self.stabilized):
+                        pm = self.neighbourhood_min(self.pres, i)
+                    self.dv[i] = -dt / self.rho * self.gradient(self.pres, i, pm, True)
         if ti.static(self.ds):  # dynamic stabilization from u* + u' (operators.dynamic_stabilization)
             ti.loop_config(serialize=self.serial)
             for i in range(self.n):
@@ -632,36 +602,24 @@ class Simulation(MPSOperators):
 
     @ti.func
     def gradient_wet(self, f, i):
-        """⟨∇p'⟩_i of pressure_split: the option ``gradient`` (stabilized, plain or symmetric) over the
+        """⟨∇p'⟩_i of pressure_split: the option ``gradient`` (stabilized or plain) over the
         neighbours that are wet — dry wall particles (free-surface flagged: above the water) are left
         out, as their p' (P = 0 there) says nothing about the fluid; dummies take p' = 0 (hydrostatic)."""
         g = ti.Vector.zero(self.real, self.dim)
         xi, fi = self.x[i], f[i]
-        if ti.static(self.symmetric) and (ti.static(not self.split_surface_plain) or self.surface[i] == 0):
-            for k in range(self.grid.nnbr[i]):
-                j = self.grid.nbr[i, k]
-                if not (self.kind[j] == WALL and self.surface[j] == 1):
-                    rij = self.x[j] - xi
-                    r = rij.norm()
-                    rs = ti.select(r > 0, r, 1)
-                    g -= (fi + f[j]) * weight_derivative(r, self.re, self.weight_code) * rij / rs
-            g *= self.sym_coef
-        else:
-            base = fi
-            if ti.static(self.stabilized and not self.symmetric) and (
-                ti.static(not self.split_surface_plain) or self.surface[i] == 0
-            ):
-                for k in range(self.grid.npres[i]):
-                    j = self.grid.nbr[i, k]
-                    if not (self.kind[j] == WALL and self.surface[j] == 1):
-                        if (self.x[j] - xi).norm_sqr() < self.re * self.re:
-                            base = ti.min(base, f[j])
+        base = fi
+        if ti.static(self.stabilized) and (ti.static(not self.split_surface_plain) or self.surface[i] == 0):
             for k in range(self.grid.npres[i]):
                 j = self.grid.nbr[i, k]
                 if not (self.kind[j] == WALL and self.surface[j] == 1):
-                    rij = self.x[j] - xi
-                    g += (f[j] - base) * rij * self.w_over_r2(i, k, rij, True)
-            g *= self.grad_coef
+                    if (self.x[j] - xi).norm_sqr() < self.re * self.re:
+                        base = ti.min(base, f[j])
+        for k in range(self.grid.npres[i]):
+            j = self.grid.nbr[i, k]
+            if not (self.kind[j] == WALL and self.surface[j] == 1):
+                rij = self.x[j] - xi
+                g += (f[j] - base) * rij * self.w_over_r2(i, k, rij, True)
+        g *= self.grad_coef
         return g
 
     @ti.kernel
@@ -754,31 +712,6 @@ class Simulation(MPSOperators):
             self.correct(self.dt)
             self.steps += 1
             self.t = self.steps * self.dt
-
-    def settle(self, n, damping):
-        """Damped settling before t = 0 (option ``settle_time``; dynamic relaxation): ``n`` steps with
-        gravity only (no body force), each followed by u ← (1 − ``damping``) u on the fluid, so the
-        start-up transient (the water compresses until the floor carries ρgh: P = 0 at the start)
-        leaves no motion behind. Then t and the step count start from 0, positions and pressures
-        (the solver's warm start) as settled."""
-        forced, force = self._forced, self.case_force.copy()
-        self._forced = False
-        self.case_force[:] = 0
-        for _ in range(n):
-            self.step(1)
-            self._damp(1.0 - damping)
-        self._forced = forced
-        self.case_force[:] = force
-        self.t = 0.0
-        self.steps = 0
-
-    @ti.kernel
-    def _damp(self, factor: ti.f64):
-        f = ti.cast(factor, self.real)
-        ti.loop_config(serialize=self.serial)
-        for i in range(self.n):
-            if self.kind[i] == FLUID:
-                self.v[i] *= f
 
     def reorder(self, rebuild=True):
         """Re-sort the particles in memory by rows of small cells (``reorder_cell``, within each case),
