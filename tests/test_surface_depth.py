@@ -44,7 +44,7 @@ def test_a_flat_top_takes_the_pressure_half_a_row_down():
     sim = tm.Simulation(scene)
     sim.step(1)
     x, k, s = sim.positions(), sim.kinds(), sim.free_surface()
-    ps = sim._sel(sim.psurf.to_numpy(), None)
+    ps = sim._sel(sim.model.surface_pressure.psurf.to_numpy(), None)
     top = (k == tm.FLUID) & (s == 1) & (x[:, 1] > x[k == tm.FLUID, 1].max() - 0.1 * sim.D)
     assert top.sum() > 10  # the whole top row, the particles at the walls too
     np.testing.assert_allclose(ps[top], 1000 * 9.81 * 0.5 * float(scene.lattice_step()[1]), rtol=1e-6)

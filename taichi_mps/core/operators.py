@@ -8,7 +8,7 @@ With w the weight, n⁰ and λ the lattice reference values and d the dimension:
 * gradient         ⟨∇φ⟩_i   = (d / n⁰) Σ_j (φ_j − φ̂_i) (r_j − r_i) w(r_ij) / r_ij²   (fluid + wall)
   with φ̂_i = min(φ_i, φ_j over the neighbourhood) (stabilised) or φ̂_i = φ_i (plain).
 
-``MPSOperators`` is mixed into :class:`~taichi_mps.simulation.Simulation`; it needs ``x``, ``kind``,
+``MPSOperators`` is mixed into :class:`~taichi_mps.core.simulation.Simulation`; it needs ``x``, ``kind``,
 ``grid`` (neighbour lists), ``re``, ``n0``, ``lap_coef`` = 2d/(λn⁰), ``grad_coef`` = d/n⁰, and
 ``pair_w`` (one real a list entry) for the models that store or reuse the pair weights.
 The lists reach r_e + skin; every model checks the exact distance (w is zero beyond r_e). The models
@@ -76,23 +76,33 @@ class MPSOperators:
         return self.lap_coef * s
 
     @ti.func
-    def neighbourhood_min(self, f, i):
+    def wet(self, j):
+        """Not a dry wall particle: a wall particle above the water is flagged free surface (its P = 0
+        says nothing of the fluid); the hydrostatic split leaves those out of the gradient."""
+        return not (self.kind[j] == WALL and self.surface[j] == 1)
+
+    @ti.func
+    def neighbourhood_min(self, f, i, wet_only: ti.template()):
+        """min(f_i, f_j over the fluid and wall neighbours within r_e; ``wet_only``: the wet ones)."""
         m = f[i]
         xi = self.x[i]
         for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
-            m = ti.min(m, ti.select((self.x[j] - xi).norm_sqr() < self.re * self.re, f[j], m))
+            if ti.static(not wet_only) or self.wet(j):
+                m = ti.min(m, ti.select((self.x[j] - xi).norm_sqr() < self.re * self.re, f[j], m))
         return m
 
     @ti.func
-    def gradient(self, f, i, base, stored: ti.template()):
-        """⟨∇f⟩_i with φ̂_i = base (``stored``: the weights of the last assemble, see w_over_r2)."""
+    def gradient(self, f, i, base, stored: ti.template(), wet_only: ti.template()):
+        """⟨∇f⟩_i with φ̂_i = base (``stored``: the weights of the last assemble, see w_over_r2) over the
+        fluid and wall neighbours (``wet_only``: the wet ones)."""
         g = ti.Vector.zero(self.real, self.dim)
         xi = self.x[i]
         for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
-            rij = self.x[j] - xi
-            g += (f[j] - base) * rij * self.w_over_r2(i, k, rij, stored)
+            if ti.static(not wet_only) or self.wet(j):
+                rij = self.x[j] - xi
+                g += (f[j] - base) * rij * self.w_over_r2(i, k, rij, stored)
         return self.grad_coef * g
 
     @ti.func
@@ -186,8 +196,8 @@ class MPSOperators:
             if self.carries_pressure(i):
                 base = f[i]
                 if ti.static(stabilized):
-                    base = self.neighbourhood_min(f, i)
-                out[i] = self.gradient(f, i, base, False)
+                    base = self.neighbourhood_min(f, i, False)
+                out[i] = self.gradient(f, i, base, False, False)
 
     @ti.kernel
     def apply_number_density_rate(self, u: ti.template(), out: ti.template()):

@@ -1,0 +1,78 @@
+"""The MPS model in parts: a module a term of the time step, each part chosen once, when a
+Simulation is built (:func:`choose`, the one place where the options pick them). The step's kernels
+call the parts and never ask which variant they have: a part is a ``ti.data_oriented`` object whose
+``ti.func`` Taichi compiles in (``ti.static`` dispatch), so there is no run-time branch.
+
+| part | module | variants (option) |
+|---|---|---|
+| body force | body_force.py | gravity (unless the split carries it) + each case's force |
+| viscosity | viscosity.py | ``Viscosity``, ``Hyperviscosity`` (``hyperviscosity`` > 0) |
+| collision | collision.py | ``Collision``, ``NoCollision`` (``collision``) |
+| PPE source | source.py | ``HSSource``, ``ECSSource``, ``DensitySource`` (``source``) |
+| free-surface pressure | free_surface.py | ``ZeroSurfacePressure``, ``SurfaceDepth`` (``surface_depth`` > 0) |
+| what the PPE solves for | hydrostatic.py | ``PressureSplit``, ``TotalPressure`` (``pressure_split``) |
+| pressure gradient | pressure_gradient.py | ``StabilizedGradient``, ``PlainGradient`` (``gradient``) |
+| stabilisations | dynamic_stabilization.py, shifting.py | ``DynamicStabilization`` (``ds``), ``Shifting`` (``shifting`` > 0) |
+
+A new stabilisation is one file beside these (a :class:`~.stabilization.Stabilization` with its
+hooks) and one entry in :data:`STABILIZATIONS`; its options go in core/options.py's model group.
+"""
+
+from dataclasses import dataclass
+
+from .body_force import BodyForce
+from .collision import Collision, NoCollision
+from .dynamic_stabilization import DynamicStabilization
+from .free_surface import SurfaceDepth, ZeroSurfacePressure
+from .hydrostatic import PressureSplit, TotalPressure
+from .pressure_gradient import GRADIENTS
+from .shifting import Shifting
+from .source import SOURCES
+from .viscosity import Hyperviscosity, Viscosity
+
+#: the stabilisations, in the order the step applies them (each ``wanted(p)`` says if it is on)
+STABILIZATIONS = (DynamicStabilization, Shifting)
+
+
+@dataclass
+class Model:
+    """The parts of one Simulation's time step."""
+
+    body_force: object
+    viscosity: object
+    collision: object
+    source: object
+    surface_pressure: object
+    split: object
+    pressure_gradient: object
+    stabilizations: list
+
+    def parts(self):
+        return [
+            self.body_force,
+            self.viscosity,
+            self.collision,
+            self.source,
+            self.surface_pressure,
+            self.split,
+            self.pressure_gradient,
+            *self.stabilizations,
+        ]
+
+
+def choose(sim, p):
+    """The parts the options ``p`` name, bound to ``sim``."""
+    split_on = bool(p.pressure_split)
+    gradient = GRADIENTS[p.gradient](sim, surface_plain=split_on and bool(p.split_surface_plain))
+    surface = SurfaceDepth(sim, p) if float(p.surface_depth) > 0 else ZeroSurfacePressure(sim)
+    split = PressureSplit(sim, gradient, p, level=surface.delta) if split_on else TotalPressure(sim, gradient, p)
+    return Model(
+        body_force=BodyForce(sim, gravity_here=not split.carries_gravity),
+        viscosity=Hyperviscosity(sim, p) if float(p.hyperviscosity) > 0 else Viscosity(sim),
+        collision=Collision(sim, p) if p.collision else NoCollision(sim),
+        source=SOURCES[p.source](sim, p),
+        surface_pressure=surface,
+        split=split,
+        pressure_gradient=gradient,
+        stabilizations=[S(sim, p) for S in STABILIZATIONS if S.wanted(p)],
+    )

@@ -1,0 +1,58 @@
+"""The collision correction (MPS-Basic's collision model), after the explicit move.
+
+Pairs closer than c_D·D (``collision_distance`` = c_D) that approach lose (1+e)/2 of their normal
+relative velocity (equal masses; walls count as fluid of the same density, at rest):
+
+    u_i −= (1+e)/2 ((u_i − u_j)·e_ij) e_ij   for (u_i − u_j)·e_ij > 0,   e = ``restitution``
+
+and the particle moves by Δt times that change. ``collision=false``: ``NoCollision``.
+"""
+
+import taichi as ti
+
+from ..particles import FLUID
+from .part import Part
+
+
+@ti.data_oriented
+class NoCollision(Part):
+    def apply(self, dt):
+        """Nothing (option collision=false)."""
+
+
+@ti.data_oriented
+class Collision(Part):
+    def __init__(self, sim, p):
+        super().__init__(sim)
+        self.distance = float(p.collision_distance) * sim.D
+        self.factor = (1.0 + float(p.restitution)) * 0.5
+
+    def apply(self, dt):
+        self._collide(dt)
+
+    @ti.kernel
+    def _collide(self, dt_arg: ti.f64):
+        s = self.sim
+        dt = ti.cast(dt_arg, s.real)  # the host passes f64; compute in the working precision
+        cd = ti.static(self.distance)
+        k1 = ti.static(self.factor)
+        ti.loop_config(serialize=s.serial)
+        for i in range(s.n):
+            if s.kind[i] == FLUID:
+                du = ti.Vector.zero(s.real, s.dim)
+                xi, vi = s.x[i], s.v[i]
+                for k in range(s.grid.nnbr[i]):  # every kind (the lists hold no lost particle)
+                    j = s.grid.nbr[i, k]
+                    rij = s.x[j] - xi
+                    d2 = rij.norm_sqr()
+                    if 0 < d2 < cd * cd:
+                        dist = ti.sqrt(d2)
+                        vn = (vi - s.v[j]).dot(rij) / dist
+                        if vn > 0:
+                            du -= k1 * vn * rij / dist
+                s.dv[i] = du
+        ti.loop_config(serialize=s.serial)
+        for i in range(s.n):
+            if s.kind[i] == FLUID:
+                s.v[i] += s.dv[i]
+                s.x[i] += dt * s.dv[i]

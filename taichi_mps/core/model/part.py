@@ -1,0 +1,19 @@
+"""The base of every model part: a ``ti.data_oriented`` object built once for a Simulation, whose
+``ti.func`` the step's kernels call; a variant overrides what it changes, the rest does nothing."""
+
+import taichi as ti
+
+
+@ti.data_oriented
+class Part:
+    """A term of the time step, bound to its Simulation ``sim`` (fields, operators, constants)."""
+
+    def __init__(self, sim):
+        self.sim = sim
+
+    def upload(self):
+        """Host: fill the part's own fields from the initial particles (before the first step)."""
+
+    @ti.func
+    def prepare(self):
+        """Kernel-level loops that must run before the part's per-particle term (none by default)."""
