@@ -6,8 +6,8 @@ A scene file is a short Python file that defines
 * ``build(p)`` — a function that receives the resolved parameters (attribute access, ``p.D``) and
   returns a :class:`Scene`.
 
-Every scene also accepts the numerical options in :data:`NUMERICS` (solver, tolerance, weight, β, γ, α …);
-the command line sets any of them with ``--set NAME=VALUE``.
+Every scene also accepts the numerical options in :data:`NUMERICS` (core/options.py: the model, solver,
+run and guard groups); the command line sets any of them with ``--set NAME=VALUE``.
 """
 
 import importlib.util
@@ -17,94 +17,10 @@ import sys
 
 import numpy as np
 
+from . import options
+from .options import CHOICES, GUARD_DEFAULTS, MAY_BE_INFINITE, NUMERICS, SceneError  # noqa: F401 - re-exported
 from .particles import DUMMY, FLUID, WALL, ParticleSet
 from .weight import hex_spacing
-
-#: guard options every scene accepts (merged into NUMERICS; read by output/guards.py), with their defaults
-GUARD_DEFAULTS = {
-    "courant_warn": 0.5,  # warn when max |u| dt / D exceeds this
-    "courant_stop": 1.0,  # stop when >1 % of the fluid (and >= 3 particles) exceed this
-    "viscous_warn": 0.5,  # warn when nu dt / D^2 exceeds this fraction of the explicit limit
-    "viscous_stop": 1.0,  # refuse to run above this fraction of the explicit limit
-    "max_unconverged": 10,  # stop after this many consecutive unconverged pressure solves
-}
-#: numerical options every scene accepts, with their defaults (see README, "Scene parameters")
-NUMERICS = {
-    "re_over_D": 2.1,  # influence radius r_e / D (number density, gradient)
-    "re_laplacian_over_D": 2.1,  # influence radius of the Laplacian (viscosity, PPE); the study: 4.0
-    "weight": "standard",  # standard: r_e/r - 1, linear: (r_e - r)/r_e
-    "beta": 0.97,  # free surface where n* < beta n0
-    "gamma": 0.2,  # relaxation of the PPE source term (MPS-Basic: 0.2)
-    "source": "hs",  # PPE source: hs (the default, see below), density gamma (n* - n0)/n0 (MPS-Basic's)
-    # or ecs; the defaults from docs/hydrostatics.md
-    # source hs: (rho/(n0 dt)) Dn*/Dt (Khayyer & Gotoh 2009) + hs_gamma x density;
-    # ecs: hs + the error-compensating terms of Khayyer & Gotoh 2011 (simulation.py)
-    "hs_gamma": 0.0,  # weight of the density term (rho/dt^2)(n* - n0)/n0 added to the hs source
-    "ds": False,  # dynamic stabilization (after Tsuruta, Khayyer & Gotoh 2013, operators.py)
-    "ds_distance": 0.9,  # ... pairs closer than this (in D) are pushed back
-    "ds_restore": 0.5,  # ... share of the distance deficit restored per step (0: only stop the approach)
-    "shifting": 0.0,  # particle shifting dr = -shifting D^2 grad C each step (0: off; Lind et al. 2012 form,
-    # no shift along grad C for surface particles, simulation.py _shift)
-    "alpha": 0.45e-9,  # compressibility [1/Pa] added to the PPE diagonal as rho*alpha/dt^2
-    "solver": "cg",  # cg (preconditioned conjugate gradient) or jacobi (Jacobi iteration)
-    "preconditioner": "auto",  # of cg: jacobi, ssor or mic (sequential sweeps: cpu only), mg (multigrid),
-    # auto = mic on cpu (mg for 2D cases of 50,000 particles or more: solvers.MG_AUTO_ROWS_2D), jacobi on GPUs
-    "ssor_omega": 1.7,  # relaxation factor of the ssor preconditioner (0 < omega < 2)
-    "mic_tau": 0.97,  # mic: modified incomplete Cholesky, share of the dropped fill moved to the diagonal (0..1)
-    # mg: aggregation-multigrid V-cycle (solvers/multigrid.py), rebuilt from the PPE rows every step
-    "mg_cell": 2.0,  # width of the level-1 aggregates (cells) in D; each coarser level doubles it
-    "mg_levels": 0,  # coarse levels (0: auto, until the largest case has about mg_coarse rows)
-    "mg_coarse": 16,  # auto levels: rows of the coarsest level of the largest case
-    "mg_nu": 1,  # smoothing sweeps before and after the coarse correction on each level
-    "mg_coarse_sweeps": 4,  # symmetric sweeps on the coarsest level
-    "mg_smoother": "auto",  # gs (symmetric Gauss-Seidel, serial cpu loops), jacobi (damped), auto = gs on cpu
-    "mg_omega": 0.7,  # damping of the Jacobi smoother (0 < omega <= 1)
-    "mg_scale": 1.7,  # factor of the coarse correction: over-correction, which unsmoothed aggregation
-    # needs (24k-particle dam break: 34 iterations at 1.0, 16 at 1.5, 14 at 1.7)
-    "tol": 1e-7,  # relative residual |b - A p| / |b| of the pressure solve
-    "max_iter": 2000,  # iteration cap of the pressure solve
-    "lattice": "auto",  # initial particle lattice, one particle per D^d: hex (2D triangular; the square
-    # lattice is unstable in still water, see docs/hydrostatics.md), square
-    # (cubic); auto = hex in 2D, square in 3D
-    "gradient": "stabilized",  # stabilized (phi_hat = neighbourhood min of P) or plain (phi_hat = P_i)
-    "clamp_negative": True,  # negative pressures set to 0 after the solve
-    "collision": True,  # particle-collision correction (MPS-Basic)
-    "collision_distance": 0.75,  # ... for pairs closer than this fraction of D (MPS-Basic: 0.5, made for
-    # the square lattice; on the triangular one wall particles are 1.075 D
-    # apart and 0.5 let particles through the walls: docs/extremes.md)
-    "restitution": 0.2,  # ... coefficient of restitution e; impulse factor (1 + e)
-    "pressure_split": True,  # P = P_h + p', P_h = rho g (y_ref - y) from the highest initial fluid particle, its
-    # gradient cancelling gravity exactly; the PPE solves for p' (simulation.py _correct_split)
-    "split_min_density": 0.5,  # ... fluid particles with n* below this x n0 (drops, spray) keep the unsplit model
-    "split_surface_plain": True,  # ... free-surface particles take the plain gradient of p' (their own p' = -P_h
-    # restores them both ways), the others the option gradient
-    "surface_depth": 0.0,  # Dirichlet value on free-surface fluid particles: the hydrostatic pressure at their
-    # depth below the real surface, P_s = rho g delta s, delta = surface_depth rows of the initial lattice, s in
-    # [0, 1] how far the particle's surface faces up (1: flat top, 0: side faces, undersides, drops); 0: off (P = 0
-    # at the centres), 0.5: the surface at the top of the particles' cells (simulation.py _surface_pressure)
-    "hyperviscosity": 0.005,  # c4 of a -nu4 lap(lap u) term in the explicit step, nu4 = c4 D^4/dt (0: off;
-    # simulation.py _explicit): damps lattice-scale modes only (0.01 damps sloshing at 1.3 omega1)
-    "rho": 1000.0,  # density [kg/m^3]
-    "g": 9.81,  # gravity [m/s^2], along -y
-    "probe_interval": 0.01,  # simulated seconds between probe records
-    "frame_interval": 0.02,  # simulated seconds between movie frames
-    "pressure_average": 0,  # steps whose mean pressure the movie frames and snapshots show (0: the step's own)
-    "max_particles": 0,  # refuse a scene with more particles than this before allocating (0: the memory decides)
-    "reorder_interval": 20,  # steps between re-sorting the particles in memory by rows of cells (0: never):
-    # fewer CG iterations and faster neighbour loops; reads keep the original
-    # order (Simulation.reorder)
-}
-NUMERICS.update(GUARD_DEFAULTS)  # run-time guard thresholds (guards.py: Courant, viscous, solver)
-
-CHOICES = {
-    "weight": ("standard", "linear"),
-    "solver": ("cg", "jacobi"),
-    "source": ("density", "hs", "ecs"),
-    "preconditioner": ("auto", "jacobi", "ssor", "mic", "mg"),
-    "mg_smoother": ("auto", "gs", "jacobi"),
-    "lattice": ("auto", "square", "hex"),
-    "gradient": ("stabilized", "plain"),
-}
 
 
 def bytes_per_particle(p, dim):
@@ -136,10 +52,6 @@ def _size(n):
         if n < 1000 or unit == "EB":
             return f"{n:.3g} {unit}"
         n /= 1000
-
-
-class SceneError(ValueError):
-    """A problem with a scene or its parameters; the message says what to change."""
 
 
 class Params(dict):
@@ -180,10 +92,6 @@ def coerce(name, text, default):
             f"--set {name}={text}: expected a value of type {kind.__name__} (default {default!r})"
         ) from None
     return text
-
-
-#: thresholds that may be infinite (a guard switched off); every other number must be finite
-MAY_BE_INFINITE = ("courant_warn", "courant_stop", "viscous_warn", "viscous_stop")
 
 
 def resolve_parameters(defaults, overrides):
@@ -422,51 +330,12 @@ class Scene:
     # ----- checks -----
     def validate(self):
         p = self.p
-        for key in ("D", "dt", "end_time", "rho"):
+        for key in ("D", "dt", "end_time"):
             if not (isinstance(p[key], (int, float)) and p[key] > 0):
                 raise SceneError(f"{key}={p[key]}: must be positive (--set {key}=...)")
         if p.nu < 0:
             raise SceneError(f"nu={p.nu}: the kinematic viscosity must be >= 0")
-        if p.re_laplacian_over_D <= 1.0:
-            raise SceneError(
-                f"re_laplacian_over_D={p.re_laplacian_over_D}: the Laplacian radius must exceed D (use e.g. 2.1 or 4.0)"
-            )
-        if p.re_over_D <= 1.0:
-            raise SceneError(f"re_over_D={p.re_over_D}: the influence radius must exceed D (use e.g. 2.1)")
-        if not 0 < p.beta <= 1:
-            raise SceneError(f"beta={p.beta}: use 0 < beta <= 1 (default 0.97)")
-        if p.tol <= 0 or p.max_iter < 1:
-            raise SceneError("tol must be > 0 and max_iter >= 1")
-        if not 0 < p.ssor_omega < 2:
-            raise SceneError(f"ssor_omega={p.ssor_omega}: use 0 < ssor_omega < 2 (default 1.7)")
-        if not p.probe_interval > 0 or not p.frame_interval > 0:
-            raise SceneError("probe_interval and frame_interval must be > 0 (simulated seconds)")
-        if p.pressure_average < 0:
-            raise SceneError(f"pressure_average={p.pressure_average}: give a number of steps >= 0 (0: off)")
-        if p.mg_cell <= 0 or p.mg_levels < 0 or p.mg_coarse < 1 or p.mg_nu < 1 or p.mg_coarse_sweeps < 1:
-            raise SceneError("mg_cell must be > 0, mg_levels >= 0, mg_coarse, mg_nu and mg_coarse_sweeps >= 1")
-        if not 0 < p.mg_omega <= 1 or not 0 < p.mg_scale < 2:
-            raise SceneError(f"mg_omega={p.mg_omega}, mg_scale={p.mg_scale}: use 0 < mg_omega <= 1, 0 < mg_scale < 2")
-        if not 0 <= p.mic_tau <= 1:
-            raise SceneError(f"mic_tau={p.mic_tau}: use 0 <= mic_tau <= 1 (default 0.97)")
-        if not 0 < p.ds_distance < 1.5:
-            raise SceneError(f"ds_distance={p.ds_distance}: use 0 < ds_distance < 1.5 (in D; default 0.9)")
-        if not 0 <= p.ds_restore <= 1:
-            raise SceneError(f"ds_restore={p.ds_restore}: use 0 <= ds_restore <= 1 (default 0.5)")
-        if not 0 <= p.shifting <= 0.5:
-            raise SceneError(f"shifting={p.shifting}: use 0 <= shifting <= 0.5 (0: off)")
-        if not 0 <= p.hyperviscosity <= 0.1:
-            raise SceneError(
-                f"hyperviscosity={p.hyperviscosity}: use 0 <= hyperviscosity <= 0.1 (nu4 = c4 D^4/dt; "
-                "explicit stability needs c4 < 0.14; measured 0.01)"
-            )
-        if not 0 <= p.split_min_density <= 1:
-            raise SceneError(f"split_min_density={p.split_min_density}: use 0 <= split_min_density <= 1 (default 0.5)")
-        if p.hs_gamma < 0:
-            raise SceneError(f"hs_gamma={p.hs_gamma}: must be >= 0")
-        for key, choices in CHOICES.items():
-            if p[key] not in choices:
-                raise SceneError(f"{key}={p[key]}: use one of {', '.join(choices)}")
+        options.validate(p)  # the numerical options, group by group (core/options.py)
         for probe in self.probes:
             if callable(getattr(probe, "check", None)):
                 probe.check(self)

@@ -40,58 +40,12 @@ from . import model
 from .grid import NeighbourGrid
 from .memory_order import MemoryOrder
 from .operators import MPSOperators
+from .options import BATCH_SHARED  # noqa: F401 - also read by the sweeps (studies/sweep_cases.py)
 from .particles import DUMMY, FLUID, LOST, WALL
 from .ppe import PressureEquation
 from .weight import lattice_reference, weight_code
 
 SKIN = 0.3  # neighbour-list skin, in D: lists built at r* stay valid through the correction
-
-
-#: the parameters batched cases must share (the fields and kernels hold them as constants)
-BATCH_SHARED = (
-    "D",
-    "dt",
-    "re_over_D",
-    "re_laplacian_over_D",
-    "rho",
-    "weight",
-    "beta",
-    "gamma",
-    "alpha",
-    "source",
-    "hs_gamma",
-    "ds",
-    "ds_distance",
-    "ds_restore",
-    "shifting",
-    "pressure_split",
-    "hyperviscosity",
-    "surface_depth",
-    "split_min_density",
-    "split_surface_plain",
-    "preconditioner",
-    "ssor_omega",
-    "mic_tau",
-    "mg_cell",
-    "mg_levels",
-    "mg_coarse",
-    "mg_nu",
-    "mg_coarse_sweeps",
-    "mg_smoother",
-    "mg_omega",
-    "mg_scale",
-    "solver",
-    "tol",
-    "max_iter",
-    "gradient",
-    "clamp_negative",
-    "collision",
-    "collision_distance",
-    "restitution",
-    "g",
-    "lattice",
-    "reorder_interval",
-)
 
 
 def lattice_count(radius, dim, allowance=1.6):

@@ -31,8 +31,8 @@ import numpy as np
 import taichi as ti
 
 from ..backend import not_finite  # noqa: F401 - re-exported for the guard scan
+from ..core.options import GUARD_DEFAULTS
 from ..core.particles import FLUID
-from ..core.scene import GUARD_DEFAULTS
 from ..core.weight import weight_np
 
 COURANT_STOP_FRACTION = 0.01
