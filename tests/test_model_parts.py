@@ -1,0 +1,109 @@
+"""The model's parts (taichi_mps/core/model/), each against its own equation:
+
+* ``choose``: the options pick the parts (the defaults: split, HS, stabilised gradient with the plain
+  one on the surface, hyperviscosity, collision, no stabilisation);
+* the PPE sources (density, hs, ecs): the assembled right-hand side of the rows away from the
+  surface equals the formula of model/source.py from numpy (n*, and Dn*/Dt from the operator);
+* shifting: one application moves interior fluid by −s D² ∇C and surface fluid only along the surface;
+* the options' groups: NUMERICS is their merged view, the batch-shared names are derived from them,
+  and a group's check rejects a bad value with one line.
+"""
+
+import numpy as np
+import pytest
+import taichi as ti
+
+import taichi_mps as tm
+from taichi_mps.core import model, options
+from taichi_mps.core.model.shifting import Shifting
+
+UNSPLIT = {"pressure_split": False, "hyperviscosity": 0.0}
+
+
+def dam_break(extra=None):
+    return tm.Simulation(tm.load_scene("dam_break", {"D": 0.02, "end_time": 1.0, **(extra or {})}))
+
+
+def test_the_options_choose_the_parts():
+    sim = dam_break()
+    m = sim.model
+    names = {k: type(v).__name__ for k, v in vars(m).items() if k != "stabilizations"}
+    assert names == {
+        "body_force": "BodyForce",
+        "viscosity": "Hyperviscosity",
+        "collision": "Collision",
+        "source": "HSSource",
+        "surface_pressure": "ZeroSurfacePressure",
+        "split": "PressureSplit",
+        "pressure_gradient": "StabilizedGradient",
+    }
+    assert m.pressure_gradient.surface_plain and m.body_force.scale == 0.0 and m.stabilizations == []
+    p = tm.resolve_parameters(
+        {"D": 0.02, "dt": 1e-3, "end_time": 1, "nu": 1e-6},
+        {"source": "ecs", "gradient": "plain", "collision": False, "ds": True, "shifting": 0.01, **UNSPLIT},
+    )
+    m = model.choose(sim, p)
+    assert [type(s).__name__ for s in m.stabilizations] == ["DynamicStabilization", "Shifting"]
+    assert type(m.source).__name__ == "ECSSource" and type(m.split).__name__ == "TotalPressure"
+    assert type(m.viscosity).__name__ == "Viscosity" and type(m.collision).__name__ == "NoCollision"
+    assert not m.pressure_gradient.surface_plain and m.body_force.scale == 1.0
+
+
+@pytest.mark.parametrize("source", ["density", "hs", "ecs"])
+def test_source_rows_follow_their_formula(source):
+    sim = dam_break({"source": source, "hs_gamma": 0.1, **UNSPLIT})
+    sim.step(30)
+    sim.assemble_pressure_system()  # the rows at r*, u* (no Dirichlet term without the split)
+    rate = ti.field(sim.real, sim.n)
+    sim.apply_number_density_rate(sim.v, rate)
+    nd, b = sim.nd.to_numpy(), sim.system.b.to_numpy()
+    rows = (sim.surface.to_numpy() == 0) & (sim.kind.to_numpy() != tm.DUMMY)
+    rho, dt, n0 = sim.rho, sim.dt, sim.n0
+    err = (nd - n0) / n0
+    dens = rho / dt**2 * err
+    r = rate.to_numpy() / n0
+    expect = {
+        "density": float(sim.p.gamma) * dens,
+        "hs": rho / dt * r + 0.1 * dens,
+        "ecs": rho / dt * r + 0.1 * dens + rho / dt * np.abs(err) * r + np.abs(dt * r) * dens,
+    }[source]
+    scale = np.abs(expect[rows]).max()
+    assert scale > 0
+    np.testing.assert_allclose(b[rows], expect[rows], rtol=0, atol=1e-9 * scale)
+
+
+def test_shifting_moves_along_minus_the_concentration_gradient():
+    sim = dam_break({"shifting": 0.02})
+    (shift,) = sim.model.stabilizations
+    assert isinstance(shift, Shifting)
+    sim.step(20)
+    sim.assemble(sim.dt)  # free-surface flags at these positions
+    gc = ti.Vector.field(2, sim.real, sim.n)
+    sim.apply_concentration_gradient(gc)
+    g = gc.to_numpy()
+    x0 = sim.x.to_numpy()
+    shift.after_correction()
+    d = sim.x.to_numpy() - x0
+    fluid = sim.kind.to_numpy() == tm.FLUID
+    surface = sim.surface.to_numpy() == 1
+    inner = fluid & ~surface
+    np.testing.assert_allclose(d[inner], -0.02 * sim.D**2 * g[inner], rtol=1e-9, atol=1e-15)
+    top = fluid & surface & ((g * g).sum(1) > 0)
+    assert top.any() and np.abs((d[top] * g[top]).sum(1)).max() < 1e-12 * sim.D**2 * np.abs(g).max() ** 2
+    assert np.abs(d[~fluid]).max() == 0
+
+
+def test_the_groups_make_numerics_and_check_themselves():
+    merged = {}
+    for group in options.GROUPS:
+        assert not set(group.names()) & set(merged), "a name in two groups"
+        merged.update(group.defaults())
+    assert merged == tm.NUMERICS
+    assert options.BATCH_SHARED == ("D", "dt") + options.ModelOptions.names() + options.SolverOptions.names()
+    assert "mg_scale" in options.SolverOptions.names() and "probe_interval" not in options.BATCH_SHARED
+    p = tm.resolve_parameters({}, {"beta": 1.5})
+    with pytest.raises(tm.SceneError, match="use 0 < beta <= 1"):
+        options.ModelOptions.from_params(p).validate()
+    options.SolverOptions.from_params(p).validate()  # the other groups are fine
+    with pytest.raises(tm.SceneError, match="use one of cg, jacobi"):
+        options.SolverOptions(solver="lu").validate()
