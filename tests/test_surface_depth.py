@@ -1,5 +1,5 @@
 """Option surface_depth: the Dirichlet value of the free-surface fluid particles is the hydrostatic
-pressure half a row below the real surface (simulation.py _surface_pressure), so the still tank's
+pressure half a row below the real surface (core/model/free_surface.py: SurfaceDepth), so the still tank's
 pressure field is rho g (y_top + half a row - y) and the floor carries the water's weight (with P = 0 at
 the centres of the top row it read 2.9 % low at D = 0.02)."""
 
