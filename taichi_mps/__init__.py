@@ -8,8 +8,9 @@ in Taichi kernels that run on cpu, cuda and vulkan.
     x, u, p = sim.positions(), sim.velocities(), sim.pressures()
 """
 
+from .core.options import NUMERICS, SceneError
 from .core.particles import DUMMY, FLUID, LOST, WALL
-from .core.scene import NUMERICS, Params, Scene, SceneError, load_scene, resolve_parameters
+from .core.scene import Params, Scene, load_scene, resolve_parameters
 from .core.simulation import Simulation, SimulationError
 from .output.probes import DamBreakProbe, Probe
 from .output.sensors import ForceProbe, PressureSensor, WaveGauge
