@@ -5,6 +5,9 @@
 * the PPE sources (density, hs, ecs): the assembled right-hand side of the rows away from the
   surface equals the formula of model/source.py from numpy (n*, and Dn*/Dt from the operator);
 * shifting: one application moves interior fluid by −s D² ∇C and surface fluid only along the surface;
+* the hydrostatic split's correction: the gradient of p' over the wet neighbours (dry walls left out),
+  stabilised or plain, plain on the surface with split_surface_plain;
+* collision: an approaching pair closer than c_D D loses (1+e)/2 of its normal relative velocity;
 * the options' groups: NUMERICS is their merged view, the batch-shared names are derived from them,
   and a group's check rejects a bad value with one line.
 """
@@ -107,3 +110,52 @@ def test_the_groups_make_numerics_and_check_themselves():
     options.SolverOptions.from_params(p).validate()  # the other groups are fine
     with pytest.raises(tm.SceneError, match="use one of cg, jacobi"):
         options.SolverOptions(solver="lu").validate()
+
+
+@pytest.mark.parametrize("gradient,surface_plain", [("stabilized", True), ("stabilized", False), ("plain", True)])
+def test_split_correction_is_the_gradient_of_p_prime_over_the_wet_neighbours(gradient, surface_plain):
+    """PressureSplit's u' of the fluid away from spray: −(Δt/ρ)⟨∇p'⟩ over the neighbours that are not
+    dry walls, P̂ the wet neighbourhood minimum (stabilized) or p'_i (plain, and on the surface with
+    split_surface_plain); from numpy over the neighbour lists."""
+    sim = dam_break({"gradient": gradient, "split_surface_plain": surface_plain, "clamp_negative": False})
+    sim.step(40)
+    sim.assemble_pressure_system()
+    kind, surface = sim.kind.to_numpy(), sim.surface.to_numpy()
+    rng = np.random.default_rng(2)
+    P = np.where(kind == tm.DUMMY, 0.0, 200.0 * rng.random(sim.n))
+    sim.pres.from_numpy(P)
+    x, nbr, npres, nd = sim.x.to_numpy(), sim.grid.nbr.to_numpy(), sim.grid.npres.to_numpy(), sim.nd.to_numpy()
+    sim.correct(sim.dt)  # moves the particles: their positions r* are read before
+    got = sim.dv.to_numpy()
+    wet = ~((kind == tm.WALL) & (surface == 1))
+    rows = np.nonzero((kind == tm.FLUID) & (nd >= 0.5 * sim.n0))[0]
+    assert (surface[rows] == 1).any() and (~wet).any()  # surface particles and dry walls in the test
+    for i in rows:
+        js = nbr[i, : npres[i]]
+        js = js[wet[js]]
+        r = x[js] - x[i]
+        d = np.linalg.norm(r, axis=1)
+        w = np.where(d < sim.re, sim.re / d - 1.0, 0.0)
+        base = P[i]
+        if gradient == "stabilized" and not (surface_plain and surface[i] == 1):
+            base = min(P[i], P[js[d < sim.re]].min(initial=P[i]))
+        expect = -sim.dt / sim.rho * sim.grad_coef * (((P[js] - base) * w / d**2)[:, None] * r).sum(0)
+        np.testing.assert_allclose(got[i], expect, rtol=1e-9, atol=1e-12 * np.abs(expect).max(initial=1.0))
+
+
+def test_collision_of_an_approaching_pair():
+    """Two fluid particles 0.5 D apart approaching at 2 v: each loses (1+e)/2 of the normal relative
+    velocity (e = 0.2) and moves by Δt times the change; apart beyond c_D D, nothing."""
+    D, dt = 0.01, 1e-3
+    for gap, on in ((0.5, True), (0.8, False)):
+        p = tm.resolve_parameters({"D": D, "dt": dt, "nu": 0.0, "end_time": 0.01}, {"restitution": 0.2})
+        s = tm.Scene("pair", p)
+        s.particles.add(np.array([[0.0, 0.0], [gap * D, 0.0]]), tm.FLUID, np.array([[0.01, 0.0], [-0.01, 0.0]]))
+        sim = tm.Simulation(s)
+        sim.grid.build()
+        x0 = sim.positions()
+        sim.collide(dt)
+        v = sim.velocities()
+        du = -0.6 * 0.02 if on else 0.0  # (1+e)/2 × the approach speed 0.02
+        np.testing.assert_allclose(v[:, 0], [0.01 + du, -0.01 - du], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(sim.positions()[:, 0] - x0[:, 0], [dt * du, -dt * du], atol=1e-15)
