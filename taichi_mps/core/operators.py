@@ -8,7 +8,7 @@ With w the weight, n⁰ and λ the lattice reference values and d the dimension:
 * gradient         ⟨∇φ⟩_i   = (d / n⁰) Σ_j (φ_j − φ̂_i) (r_j − r_i) w(r_ij) / r_ij²   (fluid + wall)
   with φ̂_i = min(φ_i, φ_j over the neighbourhood) (stabilised) or φ̂_i = φ_i (plain).
 
-``MPSOperators`` is mixed into :class:`~taichi_mps.simulation.Simulation`; it needs ``x``, ``kind``,
+``MPSOperators`` is mixed into :class:`~taichi_mps.core.simulation.Simulation`; it needs ``x``, ``kind``,
 ``grid`` (neighbour lists), ``re``, ``n0``, ``lap_coef`` = 2d/(λn⁰), ``grad_coef`` = d/n⁰, and
 ``pair_w`` (one real a list entry) for the models that store or reuse the pair weights.
 The lists reach r_e + skin; every model checks the exact distance (w is zero beyond r_e). The models
@@ -76,66 +76,34 @@ class MPSOperators:
         return self.lap_coef * s
 
     @ti.func
-    def neighbourhood_min(self, f, i):
+    def wet(self, j):
+        """Not a dry wall particle: a wall particle above the water is flagged free surface (its P = 0
+        says nothing of the fluid); the hydrostatic split leaves those out of the gradient."""
+        return not (self.kind[j] == WALL and self.surface[j] == 1)
+
+    @ti.func
+    def neighbourhood_min(self, f, i, wet_only: ti.template()):
+        """min(f_i, f_j over the fluid and wall neighbours within r_e; ``wet_only``: the wet ones)."""
         m = f[i]
         xi = self.x[i]
         for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
-            m = ti.min(m, ti.select((self.x[j] - xi).norm_sqr() < self.re * self.re, f[j], m))
+            if ti.static(not wet_only) or self.wet(j):
+                m = ti.min(m, ti.select((self.x[j] - xi).norm_sqr() < self.re * self.re, f[j], m))
         return m
 
     @ti.func
-    def gradient(self, f, i, base, stored: ti.template()):
-        """⟨∇f⟩_i with φ̂_i = base (``stored``: the weights of the last assemble, see w_over_r2)."""
+    def gradient(self, f, i, base, stored: ti.template(), wet_only: ti.template()):
+        """⟨∇f⟩_i with φ̂_i = base (``stored``: the weights of the last assemble, see w_over_r2) over the
+        fluid and wall neighbours (``wet_only``: the wet ones)."""
         g = ti.Vector.zero(self.real, self.dim)
         xi = self.x[i]
         for k in range(self.grid.npres[i]):
             j = self.grid.nbr[i, k]
-            rij = self.x[j] - xi
-            g += (f[j] - base) * rij * self.w_over_r2(i, k, rij, stored)
+            if ti.static(not wet_only) or self.wet(j):
+                rij = self.x[j] - xi
+                g += (f[j] - base) * rij * self.w_over_r2(i, k, rij, stored)
         return self.grad_coef * g
-
-    @ti.func
-    def gradient_cmps(self, f, fmin, i, stored: ti.template()):
-        """Corrected MPS: (d/n⁰) Σ_j ((f_i + f_j) − (f̂_i + f̂_j)) (r_j − r_i) w / r_ij² — the pair terms
-        are antisymmetric, so pressure forces conserve momentum (Khayyer & Gotoh 2008)."""
-        g = ti.Vector.zero(self.real, self.dim)
-        xi, ci = self.x[i], f[i] - fmin[i]
-        for k in range(self.grid.npres[i]):
-            j = self.grid.nbr[i, k]
-            rij = self.x[j] - xi
-            g += (ci + (f[j] - fmin[j])) * rij * self.w_over_r2(i, k, rij, stored)
-        return self.grad_coef * g
-
-    @ti.func
-    def gradient_symmetric(self, f, i):
-        """The adjoint of the number density (energy-consistent, cf. Suzuki et al. 2007's Hamiltonian MPS
-        and SPH's symmetric form):  ⟨∇f⟩_i = (d/n¹) Σ_j (f_i + f_j)(−w'(r_ij)) e_ij  over every kind
-        (f = 0 at dummies and surface particles), n¹ = Σ (−w' r) on the lattice (weight.lattice_gradient_norm),
-        e_ij = (r_j − r_i)/r_ij. (d/n¹)⁻¹ ⟨∇P⟩_i = Σ_k P_k ∂n_k/∂r_i: the pressure force is the
-        gradient of Σ_k P_k n_k, so the linearised step is symmetric (no growing oscillation from a
-        gradient that is not the transpose of ∂n/∂r). Exact for linear f on a full lattice; pair
-        terms antisymmetric (momentum conserved)."""
-        g = ti.Vector.zero(self.real, self.dim)
-        xi, fi = self.x[i], f[i]
-        for k in range(self.grid.nnbr[i]):
-            j = self.grid.nbr[i, k]
-            rij = self.x[j] - xi
-            r = rij.norm()
-            rs = ti.select(r > 0, r, 1)
-            g -= (fi + f[j]) * weight_derivative(r, self.re, self.weight_code) * rij / rs
-        return self.sym_coef * g
-
-    @ti.func
-    def divergence(self, f, i):
-        """⟨∇·u⟩_i = (d/n⁰) Σ_j (u_j − u_i)·(r_j − r_i) w / r_ij²."""
-        s = ti.cast(0, self.real)
-        fi, xi = f[i], self.x[i]
-        for k in range(self.grid.npres[i]):
-            j = self.grid.nbr[i, k]
-            rij = self.x[j] - xi
-            s += (f[j] - fi).dot(rij) * self.w_over_r2(i, k, rij, False)
-        return self.grad_coef * s
 
     @ti.func
     def number_density_rate_stored(self, u, i):
@@ -228,14 +196,8 @@ class MPSOperators:
             if self.carries_pressure(i):
                 base = f[i]
                 if ti.static(stabilized):
-                    base = self.neighbourhood_min(f, i)
-                out[i] = self.gradient(f, i, base, False)
-
-    @ti.kernel
-    def apply_gradient_symmetric(self, f: ti.template(), out: ti.template()):
-        for i in range(self.n):
-            if self.carries_pressure(i):
-                out[i] = self.gradient_symmetric(f, i)
+                    base = self.neighbourhood_min(f, i, False)
+                out[i] = self.gradient(f, i, base, False, False)
 
     @ti.kernel
     def apply_number_density_rate(self, u: ti.template(), out: ti.template()):

@@ -12,8 +12,8 @@ import math
 import os
 import re
 
+from ...core.options import BATCH_SHARED as SIMULATION_SHARED  # batched cases agree on these
 from ...core.scene import CHOICES, NUMERICS, SceneError, coerce, load_scene
-from ...core.simulation import BATCH_SHARED as SIMULATION_SHARED  # batched cases agree on these
 from ...output.jsonio import json_default
 
 #: the slosh scene's grid when none is given: the study's 17 ratios ω/ω₁ (its Fig. 3)

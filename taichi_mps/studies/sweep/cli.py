@@ -51,7 +51,7 @@ import sys
 import time
 
 from ... import scenes
-from ...core.backend import ARCHS
+from ...backend import ARCHS
 from ...core.scene import SceneError, load_scene_module
 from ...output.jsonio import write_json_atomic
 from . import results
