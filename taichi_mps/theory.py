@@ -288,6 +288,33 @@ def wall_elevation_amplitude(omega, X0, g, l, h, n_modes=None, tol=1e-12):
 # ---------------------------------------------------------------------------
 
 
+def roll_wall_elevation_amplitude(omega, theta0, g, l, h, pivot_height, n_modes=2000):
+    """Steady-state linear elevation amplitude at the wall x = +l/2 (tank frame) of a tank rolled as
+    θ(t) = θ₀ cos ωt [rad] about a pivot ``pivot_height`` above the still surface, on the tank's
+    centre line (a pivot off the centre line adds a heave, which does not force the odd modes)::
+
+        A(ω) = −θ₀ Σ_m (g − ω² S_m) 4 tanh(k_m h) / (l k_m (ω_m² − ω²)),
+        S_m = pivot_height + (2/k_m) tanh(k_m h/2),   k_m = (2m − 1) π / l.
+
+    Derivation (linear potential flow in the inertial frame, tank-fixed coordinates, z = 0 the still
+    surface; Faltinsen & Timokha, *Sloshing*, 2009, ch. 5, for the method): φ = θ̇ Ψ + Σ R_m ψ_m with Ψ
+    the rigid tank's Stokes–Joukowski potential, Ψ = pivot_height·x − xz + Σ_m c_m cos_m(x)
+    sinh(k_m(z + h/2))/(k_m cosh(k_m h/2)), c_m the coefficients of 2x; the surface, tilted by θx in the
+    inertial frame, gives the modal equation β_m'' + ω_m² β_m = −(4/(l k_m²))(ω_m²/g)(g θ + S_m θ''):
+    a sway of acceleration −(gθ + S_m θ'') per mode. Quasi-static (ω → 0): A = −θ₀ l/2, the surface level
+    in the inertial frame. Sign as :func:`wall_elevation_amplitude` (A > 0: the wall at +l/2 is high
+    while θ = +θ₀, the tank turned anticlockwise)."""
+    _check_positive(l=l, h=h, g=g)
+    m = np.arange(1, int(n_modes) + 1, dtype=float)
+    k = (2 * m - 1) * np.pi / l
+    th = np.tanh(k * h)
+    wm2 = g * k * th
+    w2 = np.asarray(omega, float)[..., None] ** 2
+    S = pivot_height + 2 * np.tanh(0.5 * k * h) / k
+    A = -theta0 * np.sum((g - w2 * S) * 4 * th / (l * k * (wm2 - w2)), axis=-1)
+    return float(A) if np.ndim(omega) == 0 else A
+
+
 def linear_from_rest(t, omega, X0, g, l, h, n_modes=256):
     """Linear wall elevation η(+l/2, t) of the tank shaken as X = X₀ cos ωt from rest (η = 0, u = 0 at
     t = 0), without damping:  η = Σ_m A_m (cos ωt − cos ω_m t),  A_m the m-th term of the steady

@@ -253,7 +253,7 @@ class Simulation(MPSOperators, PressureEquation, MemoryOrder):
         for i in range(self.n):
             if self.kind[i] == FLUID:
                 a = self.model.viscosity.term(i)
-                self.dv[i] = dt * self.model.body_force.add(a, self.case[i], force)
+                self.dv[i] = dt * self.model.body_force.add(a, i, force)
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
             if self.kind[i] == FLUID:

@@ -10,6 +10,11 @@ probes.csv: eta_left, eta_right, eta_mean (wall elevations above h, m; taichi_mp
 summary.json: amplitude (A*, mean crest of eta_right over the last amp_periods forcing periods),
 amplitude_over_l, omega, omega1, omega_ratio, linear theory (taichi_mps/output/sloshing.py).
 
+``motion``: sway (X = X0 cos ωt), heave (Y = X0 cos ωt), roll or pitch (θ = theta0 sin ωt, degrees, about
+the pivot (pivot_x, pivot_y) of the tank's frame: the inertial, Euler, Coriolis and centrifugal terms and
+gravity's turn, core/model/tank_frame.py), file (``motion_file``: a CSV with t and any of x, y, theta).
+Walls, probes and sensors stay in the tank's frame: they move with it. docs/sloshing.md.
+
 ``ramp_to`` > 0 sweeps ω/ω₁ linearly from omega_ratio to ramp_to over ``ramp_time`` (default: the whole
 run) within one run, as an experiment does; summary.json then holds the crest of each cycle against ω/ω₁.
 """
@@ -17,11 +22,11 @@ run) within one run, as an experiment does; summary.json then holds the crest of
 import numpy as np
 
 import taichi_mps as tm
-from taichi_mps.core.forcing import Sway
+from taichi_mps.core.forcing import Heave, MotionFile, Pitch, Roll, Sway
 from taichi_mps.output.probes import WallElevationProbe
 from taichi_mps.output.sensors import WALL_PROBE_PARAMETERS, add_wall_probes
 from taichi_mps.output.sloshing import make_finalize
-from taichi_mps.theory import omega1
+from taichi_mps.theory import omega1, roll_wall_elevation_amplitude
 
 PARAMETERS = {
     "D": 0.01,  # particle spacing [m] (60 x 36 = 2,160 fluid particles)
@@ -31,7 +36,12 @@ PARAMETERS = {
     "l": 0.6,  # tank inner width [m]
     "h": 0.36,  # still water depth [m]
     "tank_height": 1.0,  # inner height of the (open) tank [m]
-    "X0": 0.006,  # displacement amplitude of the tank [m]
+    "motion": "sway",  # sway | heave | roll | pitch | file
+    "X0": 0.006,  # displacement amplitude of the tank [m] (sway, heave)
+    "theta0": 1.0,  # roll/pitch amplitude [degrees] about the pivot ...
+    "pivot_x": 0.3,  # ... at (pivot_x, pivot_y) [m] in the tank's frame (tank floor from x = 0 to l at y = 0)
+    "pivot_y": 0.36,
+    "motion_file": "",  # motion=file: CSV with header t [s] and any of x, y [m], theta [degrees]
     "omega_ratio": 1.0,  # ω / ω₁
     "omega1": "linear",  # linear: ω₁² = (πg/l) tanh(πh/l); seed: the study's tanh(2πh/l)
     "amp_periods": 10,  # A*: mean crest over the last amp_periods forcing periods
@@ -75,15 +85,14 @@ def build(p):
     p["l"], p["h"] = l, n_fluid * D * D / l
     w1 = omega1(float(p.g), float(p.l), float(p.h), formula=p.omega1)
     w = float(p.omega_ratio) * w1
-    if p.ramp_to > 0:
-        t_ramp = float(p.ramp_time) if p.ramp_time > 0 else float(p.end_time)
-        forcing = Sway(p.X0, w, float(p.ramp_to) * w1, t_ramp)
-    else:
-        forcing = Sway(p.X0, w)
+    forcing = make_motion(p, w, w1)
     scene.body_force = forcing
     scene.add_probe(WallElevationProbe(l, still, strip=float(p.probe_strip) * D, half_row=half_row))
     add_wall_probes(scene, p, "right")
-    scene.finalize = make_finalize(p, forcing, w, w1)
+    if p.motion == "sway":
+        scene.finalize = make_finalize(p, forcing, w, w1)
+    else:  # A* as for sway (over the periods of ω); linear theory for roll and pitch only
+        scene.finalize = with_theory(make_finalize(p, forcing if p.motion != "file" else Sway(0, w), w, w1), p, w)
     scene.info.update(
         omega=w,
         omega1=w1,
@@ -96,3 +105,41 @@ def build(p):
         probe_strip=float(p.probe_strip) * D,
     )
     return scene
+
+
+MOTIONS = ("sway", "heave", "roll", "pitch", "file")
+
+
+def make_motion(p, w, w1):
+    """The motion ``p.motion`` at ω = w (ramped to ramp_to·ω₁ if ramp_to > 0)."""
+    if p.motion not in MOTIONS:
+        raise tm.SceneError(f"motion={p.motion}: use one of {', '.join(MOTIONS)}")
+    ramp = ()
+    if p.ramp_to > 0:
+        ramp = (float(p.ramp_to) * w1, float(p.ramp_time) if p.ramp_time > 0 else float(p.end_time))
+    pivot = (float(p.pivot_x), float(p.pivot_y))
+    if p.motion == "sway":
+        return Sway(p.X0, w, *ramp)
+    if p.motion == "heave":
+        return Heave(p.X0, w, *ramp)
+    if p.motion in ("roll", "pitch"):  # θ = θ₀ sin ωt: the tank starts level
+        return (Roll if p.motion == "roll" else Pitch)(p.theta0, w, pivot, *ramp, phase0=-0.5 * np.pi)
+    if not p.motion_file:
+        raise tm.SceneError("motion=file needs --set motion_file=PATH (a CSV with t and any of x, y, theta)")
+    return MotionFile(p.motion_file, pivot, t_end=float(p.end_time))
+
+
+def with_theory(finalize, p, w):
+    """``finalize`` with the sway theory replaced: roll/pitch's (theory.roll_wall_elevation_amplitude,
+    about the pivot's height above the still surface), none for heave and files."""
+
+    def run(summary, table):
+        finalize(summary, table)
+        for key in ("amplitude_theory_from_rest", "amplitude_theory_from_rest_over_l"):
+            summary.pop(key, None)
+        lth = None
+        if p.motion in ("roll", "pitch") and p.ramp_to <= 0:
+            lth = abs(roll_wall_elevation_amplitude(w, np.radians(p.theta0), p.g, p.l, p.h, p.pivot_y - p.h))
+        summary.update(motion=p.motion, amplitude_theory=lth, amplitude_theory_over_l=lth and lth / p.l)
+
+    return run

@@ -5,7 +5,7 @@ call the parts and never ask which variant they have: a part is a ``ti.data_orie
 
 | part | module | variants (option) |
 |---|---|---|
-| body force | body_force.py | gravity (unless the split carries it) + each case's force |
+| body force | body_force.py, tank_frame.py | ``BodyForce``: gravity (unless the split carries it) + each case's force; ``TankFrameForce``: with the terms of a turning tank (a scene whose motion ``rotates``) |
 | viscosity | viscosity.py | ``Viscosity``, ``Hyperviscosity`` (``hyperviscosity`` > 0) |
 | collision | collision.py | ``Collision``, ``NoCollision`` (``collision``) |
 | PPE source | source.py | ``HSSource``, ``ECSSource``, ``DensitySource`` (``source``) |
@@ -28,6 +28,7 @@ from .hydrostatic import PressureSplit, TotalPressure
 from .pressure_gradient import GRADIENTS
 from .shifting import Shifting
 from .source import SOURCES
+from .tank_frame import TankFrameForce
 from .viscosity import Hyperviscosity, Viscosity
 
 #: the stabilisations, in the order the step applies them (each ``wanted(p)`` says if it is on)
@@ -66,8 +67,9 @@ def choose(sim, p):
     gradient = GRADIENTS[p.gradient](sim, surface_plain=split_on and bool(p.split_surface_plain))
     surface = SurfaceDepth(sim, p) if float(p.surface_depth) > 0 else ZeroSurfacePressure(sim)
     split = PressureSplit(sim, gradient, p, level=surface.delta) if split_on else TotalPressure(sim, gradient, p)
+    turns = any(getattr(s.body_force, "rotates", False) for s in sim.scenes)
     return Model(
-        body_force=BodyForce(sim, gravity_here=not split.carries_gravity),
+        body_force=(TankFrameForce if turns else BodyForce)(sim, gravity_here=not split.carries_gravity),
         viscosity=Hyperviscosity(sim, p) if float(p.hyperviscosity) > 0 else Viscosity(sim),
         collision=Collision(sim, p) if p.collision else NoCollision(sim),
         source=SOURCES[p.source](sim, p),

@@ -5,7 +5,7 @@
 Gravity is left out here where the hydrostatic split carries it (hydrostatic.PressureSplit: the
 gradient of P_h = ρ g (y_ref − y) cancels it exactly). The host sets ``force`` each step
 (``update``) and passes it to the explicit kernel as an argument: far cheaper than a field's
-``from_numpy`` every step. A tank-frame force (roll, pitch) belongs here.
+``from_numpy`` every step. A tank that turns (roll, pitch) takes tank_frame.TankFrameForce instead.
 """
 
 import numpy as np
@@ -31,9 +31,10 @@ class BodyForce(Part):
                     self.force[c] = s.body_force(t)
 
     @ti.func
-    def add(self, a, c, force: ti.template()):
-        """a + g + f_c: the acceleration ``a`` of the other explicit terms plus the body force of case c
-        (``force[c, :]``, the kernel's array argument)."""
+    def add(self, a, i, force: ti.template()):
+        """a + g + f_c: the acceleration ``a`` of the other explicit terms of fluid particle i plus the
+        body force of its case c (``force[c, :]``, the kernel's array argument)."""
+        c = self.sim.case[i]
         g = ti.Vector(self.gravity) * ti.static(self.scale)
         f = ti.Vector([force[c, k] for k in ti.static(range(self.sim.dim))])
         return a + g + f
