@@ -335,3 +335,32 @@ def test_mesh_not_closed(tmp_path, capfd):
     path = _cube(tmp_path / "open.stl", open_mesh=True)
     body = f"s.add_tank((0, 0, 0), (0.4, 0.4, 0.2))\n        s.add_mesh({path!r})"
     _bad(tmp_path, capfd, [_scene(tmp_path, TANK3 % body)] + OPTS, "is not closed", "make it watertight")
+
+
+# ------------------------------------------------------------------ motion files (core/forcing.py)
+
+SLOSH = os.path.join(ROOT, "scenes", "slosh.py")
+MOTION_FILES = [
+    (None, ["no such file"]),
+    ("t,x\n0,0\n0.01,0\n0.01,0\n0.03,0\n0.04,0\n", ["time does not increase", "t = 0.01"]),
+    ("t\n0\n0.01\n0.02\n0.03\n", ["header t", "any of"]),
+    ("x,theta\n0,0\n1,0\n2,0\n3,0\n", ["header x,theta", "give t"]),
+    ("t,x,roll\n0,0,0\n1,0,0\n2,0,0\n3,0,0\n", ["header t,x,roll"]),
+    ("t,x\n0,0\n0.001,0\n0.002,0\n0.003,0\n", ["covers t = 0..0.003", "end_time"]),
+    ("t,x\n0,0\n1,oops\n2,0\n3,0\n", ["not numbers"]),
+    ("t,x\n0,0\n1,0\n", ["at least 4 rows"]),
+]
+
+
+@pytest.mark.parametrize("text, expect", MOTION_FILES)
+def test_bad_motion_file(tmp_path, capfd, text, expect):
+    path = tmp_path / "motion.csv"
+    if text is not None:
+        path.write_text(text)
+    argv = [SLOSH, "--set", "motion=file", "--set", f"motion_file={path}"] + FAST
+    _bad(tmp_path, capfd, argv, "motion_file=", *expect)
+
+
+def test_motion_file_not_given_and_unknown_motion(tmp_path, capfd):
+    _bad(tmp_path, capfd, [SLOSH, "--set", "motion=file"] + FAST, "motion_file=PATH")
+    _bad(tmp_path, capfd, [SLOSH, "--set", "motion=yaw"] + FAST, "motion=yaw", "sway, heave, roll, pitch, file")
