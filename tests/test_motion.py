@@ -12,6 +12,7 @@ import taichi as ti
 
 import taichi_mps as tm
 from taichi_mps.core.forcing import Heave, MotionFile, Pitch, Roll, Sway, turn_back
+from taichi_mps.output.sloshing import forced_response
 from taichi_mps.theory import roll_wall_elevation_amplitude, wall_elevation_amplitude
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -236,3 +237,23 @@ def test_runs_without_rotation_keep_the_plain_body_force():
     for motion in ("sway", "heave"):
         sim = tm.Simulation(tm.load_scene(SLOSH, {"D": "0.05", "motion": motion}), arch="cpu", precision="f64")
         assert type(sim.model.body_force) is BodyForce
+
+
+def test_small_roll_against_linear_theory():
+    """θ₀ = 1° about the floor's centre at ω = 0.8 ω₁: the wall's response at the forcing frequency (the
+    free mode of the start from rest fitted beside it, output/sloshing.forced_response) against
+    theory.roll_wall_elevation_amplitude (docs/sloshing.md: −3 % at D = 0.02 over 12 s)."""
+    scene = tm.load_scene(SLOSH, {"D": "0.03", "dt": "0.002", "motion": "roll", "theta0": "1", "pivot_y": "0",
+                                  "omega_ratio": "0.8"})  # fmt: skip
+    sim = tm.Simulation(scene, arch="cpu", precision="f64")
+    w, w1, l, h = scene.info["omega"], scene.info["omega1"], scene.info["tank_width"], scene.p.h
+    ts, eta = [], []
+    while sim.t < 6.0:  # a beat of the forced and the free mode, for the fit to tell them apart
+        sim.step(10)
+        f = sim.positions()[sim.kinds() == tm.FLUID]
+        ts.append(sim.t)
+        eta.append(0.5 * (f[f[:, 0] > l - 2 * sim.D, 1].max() - f[f[:, 0] < 2 * sim.D, 1].max()))
+    fit = forced_response(np.array(ts), np.array(eta), w, w1)
+    theory = abs(roll_wall_elevation_amplitude(w, math.radians(1.0), G, l, h, -h))
+    assert theory > sim.D / 3
+    assert abs(fit["amplitude"] / theory - 1) < 0.2, (fit["amplitude"], theory)
