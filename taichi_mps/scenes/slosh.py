@@ -1,5 +1,5 @@
-"""Sloshing: a tank l = 0.6 m wide with water h = 0.36 m deep (h/l = 0.6) is shaken horizontally,
-X(t) = X0 cos ωt with X0 = 6 mm. In the tank's frame the water feels f_x = X0 ω² cos ωt (computed on the
+"""Sloshing: a tank l = 0.6 m wide with water h = 0.36 m deep (h/l = 0.6) is shaken (by default swayed,
+X(t) = X0 cos ωt with X0 = 6 mm; ``motion`` below). In the tank's frame the water feels f_x = X0 ω² cos ωt (computed on the
 host each step, taichi_mps/core/forcing.py) on top of gravity. ``omega_ratio`` = ω/ω₁ with ω₁ from
 linear theory, ω₁² = (πg/l) tanh(πh/l) (``omega1=seed``: the study's printed tanh(2πh/l), 2.3 % higher).
 
