@@ -18,7 +18,8 @@ A simulated record is compared as the experiment was read:
 * fronts and the residual column: RMS of the simulated curve, interpolated at the reference points
   (:func:`taichi_mps.studies.reference.front_differences`).
 
-Pure numpy.
+The scores are pure numpy; :func:`lobovsky_run` and :func:`martin_moyce_run` make a run (through
+:func:`taichi_mps.studies.validation.runs.run_dam_break`) and score it.
 """
 
 from __future__ import annotations
@@ -255,3 +256,78 @@ def martin_moyce_scores(t, front_x, column_height, a, g=9.81, front_T_max=3.0):
         column_rms=float(np.sqrt(np.mean(dH * dH))),
         column_n=int(dH.size),
     )
+
+
+# ------------------------------------------------------------------ runs
+
+
+def lobovsky_overrides(D, dt, end_T=MEAN_WINDOW[1] + 0.1, g=9.81):
+    """The dam_break scene's parameters for Lobovsky's H = 0.3 m case, sensors and gauges included,
+    probed every step, to T = ``end_T``."""
+    geo = LOBOVSKY_H300
+    return dict(
+        L=geo["L"],
+        H=geo["H"],
+        tank_width=geo["tank_width"],
+        tank_height=2.0,
+        D=D,
+        dt=dt,
+        end_time=end_T / math.sqrt(g / geo["H"]),
+        probe_interval=dt,
+        pressure_sensors=",".join(f"{z:g}" for z in geo["sensors"]),
+        wave_gauges=",".join(f"{x:g}" for x in geo["gauges"]),
+    )
+
+
+def _scored(record, out_dir, score):
+    import os
+
+    data = np.genfromtxt(os.path.join(out_dir, "probes.csv"), delimiter=",", names=True)
+    summary = record["summary"]
+    result = score(data, summary)
+    result.update(
+        status=summary["status"],
+        n_particles=int(summary["n_particles"]),
+        steps=int(summary["steps"]),
+        wall_s=float(record["wall_s"]),
+        run_seconds=float(summary["run_seconds"]),
+    )
+    return result
+
+
+def lobovsky_run(numerics, D, dt, out_dir, arch="cpu"):
+    """Run Lobovsky's H = 0.3 m case with the option set ``numerics`` ({name: value}) in ``out_dir``;
+    returns :func:`lobovsky_scores` with the run's status, size and time."""
+    from .runs import run_dam_break
+
+    overrides = dict(lobovsky_overrides(D, dt), **numerics)
+    record = run_dam_break(overrides, out_dir, arch=arch)
+
+    def score(data, summary):
+        p = summary["parameters"]
+        cols = data.dtype.names
+        P = np.column_stack([data[c] for c in cols if c.startswith("p_wall_")])
+        levels = np.column_stack([data[c] for c in cols if c.startswith("h_gauge_")])
+        return lobovsky_scores(data["t"], P, levels, data["front_x"], rho=float(p["rho"]), g=float(p["g"]))
+
+    return _scored(record, out_dir, score)
+
+
+def martin_moyce_run(numerics, D, dt, out_dir, a=0.146, tank_width=1.5, end_tau=7.6, arch="cpu", g=9.81):
+    """Run the Martin & Moyce column (a wide, 2a high) in a tank ``tank_width`` long (long enough that no
+    reflection returns to the back wall before tau = ``end_tau``) with ``numerics``; returns
+    :func:`martin_moyce_scores` with the run's status, size and time."""
+    from .runs import run_dam_break
+
+    overrides = dict(
+        L=a, tank_width=tank_width, D=D, dt=dt, end_time=end_tau / math.sqrt(g / a), probe_interval=dt, **numerics
+    )
+    record = run_dam_break(overrides, out_dir, arch=arch)
+
+    def score(data, summary):
+        L = float(summary["L"])  # the column as built
+        return martin_moyce_scores(
+            data["t"], data["front_x"], data["column_height"], L, g=float(summary["parameters"]["g"])
+        )
+
+    return _scored(record, out_dir, score)
