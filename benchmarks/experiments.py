@@ -32,6 +32,9 @@ VARIANTS = {
     "hyper0+ecs": dict(hyperviscosity=0, source="ecs"),
     "sd0.5": dict(surface_depth=0.5),
     "hyper0+sd0.5": dict(hyperviscosity=0, surface_depth=0.5),
+    "hyper-neumann": dict(hyperviscosity_walls="neumann"),
+    "hyper-neumann+sd0.5": dict(hyperviscosity_walls="neumann", surface_depth=0.5),
+    "hyper-neumann+ds": dict(hyperviscosity_walls="neumann", ds=True),
 }
 LOBOVSKY_D = (0.01, 0.005)
 MM_D = (0.008, 0.004)

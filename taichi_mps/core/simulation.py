@@ -28,6 +28,7 @@ from ..solvers import PressureSystem, make_solver
 from . import backend
 from .backend import not_finite
 from .grid import NeighbourGrid
+from .hyperviscosity import hyper_laplacian, viscous_laplacian
 from .operators import MPSOperators
 from .particles import DUMMY, FLUID, LOST, WALL
 from .weight import (
@@ -61,6 +62,7 @@ BATCH_SHARED = (
     "shifting",
     "pressure_split",
     "hyperviscosity",
+    "hyperviscosity_walls",
     "surface_depth",
     "split_min_density",
     "split_surface_plain",
@@ -163,6 +165,7 @@ class Simulation(MPSOperators):
         self.shifting = float(p.shifting)
         self.split = bool(p.pressure_split)
         self.hyper = float(p.hyperviscosity) * self.D**4 / self.dt  # ν₄ = c₄ D⁴/Δt [m⁴/s]
+        self.hyper_walls = str(p.hyperviscosity_walls)  # which neighbours its Laplacian sums (hyperviscosity.py)
         self.split_min = float(p.split_min_density)
         # surface_depth: δ = surface_depth × the initial lattice's row spacing (0.93 D hex, D square/cubic)
         self.surface_delta = float(p.surface_depth) * float(s0.lattice_step()[1])
@@ -341,7 +344,7 @@ class Simulation(MPSOperators):
             for i in range(self.n):
                 lv = ti.Vector.zero(self.real, self.dim)
                 if self.kind[i] == FLUID:
-                    lv = self.laplacian(self.v, i)
+                    lv = hyper_laplacian(self, self.v, i)
                 self.dv2[i] = lv
             ti.loop_config(serialize=self.serial)
             for i in range(self.n):
@@ -349,7 +352,10 @@ class Simulation(MPSOperators):
                     c = self.case[i]
                     f = ti.Vector([force[c, k] for k in ti.static(range(self.dim))])
                     self.dv[i] = dt * (
-                        self.case_nu[c] * self.dv2[i] - ti.static(self.hyper) * self.laplacian(self.dv2, i) + g + f
+                        self.case_nu[c] * viscous_laplacian(self, self.dv2, i)
+                        - ti.static(self.hyper) * hyper_laplacian(self, self.dv2, i)
+                        + g
+                        + f
                     )
         else:
             ti.loop_config(serialize=self.serial)
