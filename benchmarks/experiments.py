@@ -131,6 +131,7 @@ def main(argv=None):
     ap.add_argument("--cases", default="lobovsky,martin_moyce")
     ap.add_argument("--lobovsky-D", default=",".join(f"{d:g}" for d in LOBOVSKY_D))
     ap.add_argument("--mm-D", default=",".join(f"{d:g}" for d in MM_D))
+    ap.add_argument("--dt-over-D", type=float, default=DT_OVER_D, help="time step over spacing [s/m]")
     ap.add_argument("--workers", default="2")
     ap.add_argument("--quick", action="store_true", help="coarse (a smoke test, not results)")
     ap.add_argument("--name", default="experiments", help="results file name under benchmarks/results/")
@@ -163,8 +164,8 @@ def main(argv=None):
                 continue
             for D in Ds:
                 out = os.path.join(tmp.name, f"{label}_{case}_{D:g}".replace("+", "_"))
-                specs.append(dict(variant=label, options=sets, case=case, D=D, dt=DT_OVER_D * D))
-                calls.append((fn, (sets, D, DT_OVER_D * D, out), {}))
+                specs.append(dict(variant=label, options=sets, case=case, D=D, dt=args.dt_over_D * D))
+                calls.append((fn, (sets, D, args.dt_over_D * D, out), {}))
     # the finest runs first, so the two workers end together
     order = sorted(range(len(calls)), key=lambda i: specs[i]["D"])
     results = run_calls([calls[i] for i in order], workers=int(args.workers))
@@ -187,7 +188,8 @@ def main(argv=None):
         "of the record through a centred 2 ms moving average, ✓: between the peaks of the 2.5 % and 97.5 % curves. "
         "Levels: RMS of h/H at H1–H4 against the mean of the published events over T ≤ 6. Front (Lob.): RMS of "
         "(x − L)/H over T ≤ 2.5. Martin & Moyce: front RMS of Z over T ≤ 3 (Table 2), column RMS of η/(2a) over "
-        "Table 6 (τ ≤ 7.4), a = 0.146 m in a 1.5 m tank. Δt = 0.1 D s/m. s: wall seconds of the Lobovsky run."
+        "Table 6 (τ ≤ 7.4), a = 0.146 m in a 1.5 m tank. "
+        f"Δt = {args.dt_over_D:g} D s/m. s: wall seconds of the Lobovsky run."
     )
     _results.write(name, command, rows, md + notes)
     print(md)
