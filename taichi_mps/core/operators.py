@@ -76,6 +76,18 @@ class MPSOperators:
         return self.lap_coef * s
 
     @ti.func
+    def laplacian_fluid(self, f, i):
+        """⟨∇²f⟩_i over the fluid neighbours alone: the Laplacian of the graph of fluid particles,
+        symmetric and negative semi-definite as the full one, blind to walls (zero normal derivative)."""
+        s = f[i] * 0
+        fi, xi = f[i], self.x[i]
+        for k in range(self.grid.npres[i]):
+            j = self.grid.nbr[i, k]
+            if self.kind[j] == FLUID:
+                s += (f[j] - fi) * self.w_lap((self.x[j] - xi).norm())
+        return self.lap_coef * s
+
+    @ti.func
     def wet(self, j):
         """Not a dry wall particle: a wall particle above the water is flagged free surface (its P = 0
         says nothing of the fluid); the hydrostatic split leaves those out of the gradient."""

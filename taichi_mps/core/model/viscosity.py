@@ -14,6 +14,13 @@ lattice-scale mode that the projection with the MPS gradient amplifies on the he
 N G / (n⁰L) dips below zero near k ≈ (2.45, −2.51)/D) by c₄ (L(k)D²)² = 13.7 c₄ a step (L(k) = 3.70/D²),
 while a sloshing mode loses c₄ (kD)⁴ a step: nothing. Explicit stability: 13.9 c₄ < 2 (L_max = 3.73/D²).
 docs/hydrostatics.md has the measurements.
+
+Which neighbours its Laplacians sum over (option ``hyperviscosity_walls``): ``dirichlet``, fluid and
+walls (the walls' velocity enters the first ⟨∇²⟩, zero the second). Next to a wall it reads the shear
+of the boundary layer as lattice noise and acts there as an extra viscosity of order ν₄/D² = c₄D²/Δt,
+which slows a surge running along the floor. ``neumann``: fluid neighbours alone, the Laplacian of the
+graph of fluid particles — as dissipative, damping the same interior mode, but blind to the wall
+shear, which is left to the viscosity (docs/validation.md, "Against modern experiments").
 """
 
 import taichi as ti
@@ -35,6 +42,18 @@ class Hyperviscosity(Viscosity):
     def __init__(self, sim, p):
         super().__init__(sim)
         self.nu4 = float(p.hyperviscosity) * sim.D**4 / sim.dt  # ν₄ = c₄ D⁴/Δt [m⁴/s]
+        self.fluid_only = p.hyperviscosity_walls == "neumann"
+
+    @ti.func
+    def hyper_laplacian(self, f, i):
+        """⟨∇²f⟩_i as the hyperviscosity takes it: over fluid and walls, or fluid alone (neumann)."""
+        s = self.sim
+        lap = f[i] * 0
+        if ti.static(self.fluid_only):
+            lap = s.laplacian_fluid(f, i)
+        else:
+            lap = s.laplacian(f, i)
+        return lap
 
     @ti.func
     def prepare(self):
@@ -44,11 +63,14 @@ class Hyperviscosity(Viscosity):
         for i in range(s.n):
             lv = ti.Vector.zero(s.real, s.dim)
             if s.kind[i] == FLUID:
-                lv = s.laplacian(s.v, i)
+                lv = self.hyper_laplacian(s.v, i)
             s.dv2[i] = lv
 
     @ti.func
     def term(self, i):
-        """ν ⟨∇²u⟩_i − ν₄ ⟨∇²⟩⟨∇²u⟩_i (after ``prepare``)."""
+        """ν ⟨∇²u⟩_i − ν₄ ⟨∇²⟩⟨∇²u⟩_i (after ``prepare``; the viscous ⟨∇²u⟩ is the full one)."""
         s = self.sim
-        return s.case_nu[s.case[i]] * s.dv2[i] - ti.static(self.nu4) * s.laplacian(s.dv2, i)
+        lap_v = s.dv2[i]
+        if ti.static(self.fluid_only):
+            lap_v = s.laplacian(s.v, i)
+        return s.case_nu[s.case[i]] * lap_v - ti.static(self.nu4) * self.hyper_laplacian(s.dv2, i)
