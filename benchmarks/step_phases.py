@@ -3,6 +3,7 @@
     python benchmarks/step_phases.py                   # a 2-worker sweep's larger share: 9 cases, one core
     python benchmarks/step_phases.py --spin-up 1.5 --steps 200
     python benchmarks/step_phases.py --ratios 0.7,0.8,0.9 --set D=0.02 --spin-up 0.1
+    python benchmarks/step_phases.py --scene dam_break --set D=0.005 --spin-up 0.1 --name step_phases_dam_7k
 
 The cases (default: every other ratio of the study's 17, the share of the first of 2 sweep workers)
 run batched in one Simulation with the pressure solves on one thread, as in a sweep worker
@@ -13,7 +14,8 @@ synchronisation) and phase by phase, each phase wrapped and synchronised, throug
 shared VM drifts by tens of percent within minutes; the spread of the blocks is printed). Prints ms a step and ms a case and step per phase,
 the CG iterations, and the sweep that these figures give: the larger worker's share of the 17 cases
 (``--sweep-cases``) on each of ``--cores`` cores, 20 s each, against the budget of ``--target``
-minutes.
+minutes. ``--scene NAME`` times one case of another bundled scene instead (``--set`` its parameters;
+no sweep extrapolation), ``--name`` the results' file name.
 """
 
 import argparse
@@ -81,6 +83,8 @@ def measure(argv=None):
         action="store_true",
         help="solve the cases on every cpu thread (default: one, as a sweep worker)",
     )
+    ap.add_argument("--scene", default="slosh", help="the bundled scene (default slosh: the sweep's cases)")
+    ap.add_argument("--name", default="step_phases", help="results file name (default step_phases)")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--sweep-cases", type=int, default=len(DEFAULT_RATIOS))
     ap.add_argument(
@@ -102,14 +106,15 @@ def measure(argv=None):
     from taichi_mps.core.simulation import Simulation
     from taichi_mps.output.guards import Guards
 
-    module = load_scene_module("slosh")
+    sweep = args.scene == "slosh"
     try:
-        grid = parse_grid([f"omega_ratio={args.ratios}"], module, "slosh")
-        sets = parse_sets(args.sets, module, "slosh", grid)
-    except ValueError as e:
+        module = load_scene_module(args.scene)
+        grid = parse_grid([f"omega_ratio={args.ratios}"], module, "slosh") if sweep else {}
+        sets = parse_sets(args.sets, module, args.scene, grid)
+    except (ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    scenes = [load_scene("slosh", c.overrides) for c in make_cases(grid, sets)]  # the sweep's cases, in one batch
+    scenes = [load_scene(args.scene, c.overrides) for c in make_cases(grid, sets)]  # the sweep's cases, in one batch
     sim = Simulation(scenes, arch=args.arch, precision=args.precision, parallel_solves=args.parallel_solves)
     guards = Guards(sim, warn=lambda line: None)
     nc = sim.n_cases
@@ -156,12 +161,18 @@ def measure(argv=None):
     share = math.ceil(args.sweep_cases / max(args.cores, 1))
     sweep_min = step_ms / nc * share * sweep_steps / 6e4
     budget = args.target * 6e4 / (share * sweep_steps)
-    print(
-        f"  sweep of {args.sweep_cases} cases x {sweep_steps} steps on {args.cores} core(s), {share} cases on "
-        f"the busiest: ~{sweep_min:.1f} min of time loop at this step; the {args.target:g}-min target leaves "
-        f"{budget:.3f} ms a case-step, the solve alone takes {phase_ms['solve'] / nc:.3f}"
-    )
+    print(f"  {sim.n / step_ms * 1e3:,.0f} particle-steps/s as it runs ({sim.n} particles)")
+    if sweep:
+        print(
+            f"  sweep of {args.sweep_cases} cases x {sweep_steps} steps on {args.cores} core(s), {share} cases on "
+            f"the busiest: ~{sweep_min:.1f} min of time loop at this step; the {args.target:g}-min target leaves "
+            f"{budget:.3f} ms a case-step, the solve alone takes {phase_ms['solve'] / nc:.3f}"
+        )
     return dict(
+        scene=args.scene,
+        name=args.name,
+        particles=sim.n,
+        particle_steps_per_second=sim.n / step_ms * 1e3,
         phase_ms=phase_ms,
         wrapped_ms=wrapped_ms,
         step_ms=step_ms,
@@ -184,11 +195,17 @@ def main(argv=None, save=True):
         table += [
             f"| the step as it runs | {figures['step_ms']:.2f} | {figures['step_ms'] / nc:.3f} |",
             "",
-            f"CG iterations a step {figures['iterations']:.1f}; the 10-minute sweep leaves "
-            f"{figures['budget_ms']:.3f} ms a case-step.",
+            f"{figures['particles']} particles ({figures['scene']}), "
+            f"{figures['particle_steps_per_second']:,.0f} particle-steps/s as it runs; "
+            f"CG iterations a step {figures['iterations']:.1f}"
+            + (
+                f"; the 10-minute sweep leaves {figures['budget_ms']:.3f} ms a case-step."
+                if figures["scene"] == "slosh"
+                else "."
+            ),
         ]
         command = "python benchmarks/step_phases.py " + " ".join(argv if argv is not None else sys.argv[1:])
-        for path in _results.write("step_phases", command.strip(), figures, "\n".join(table)):
+        for path in _results.write(figures["name"], command.strip(), figures, "\n".join(table)):
             print(f"wrote {path}")
     return 0
 

@@ -25,17 +25,18 @@ class PressureEquation:
 
     @ti.kernel
     def _assemble(self, dt_arg: ti.f64):
+        self.rows(ti.cast(dt_arg, self.real))  # the host passes f64; compute in the working precision
+
+    @ti.func
+    def rows(self, dt):
         """n* (all kinds), the free-surface flags (n* < β n⁰), and the rows on fluid + wall particles."""
-        dt = ti.cast(dt_arg, self.real)  # the host passes f64; compute in the working precision
         ti.loop_config(serialize=self.serial)
-        for i in range(self.n):
+        for i in range(self.n):  # a flag needs only its own n*: one loop for both
             s = ti.cast(0, self.real)
             if self.carries_pressure(i):
                 s = self.number_density_at(i, True)
             self.nd[i] = s
-        ti.loop_config(serialize=self.serial)
-        for i in range(self.n):
-            self.surface[i] = 1 if self.carries_pressure(i) and self.nd[i] < self.beta * self.n0 else 0
+            self.surface[i] = 1 if self.carries_pressure(i) and s < self.beta * self.n0 else 0
         self.model.surface_pressure.prepare()  # P_s on the surface fluid
         self.model.split.to_unknown()  # pres holds the total P between steps: the warm start of the unknown
         self.system.nrows[None] = 0

@@ -230,9 +230,19 @@ class Simulation(MPSOperators, PressureEquation, MemoryOrder):
         self.set_forces(self.t)
         self.explicit(self.dt)
         self.reorder_when_due()
-        self.grid.build()
-        self.collide(self.dt)
-        self.assemble(self.dt)
+        self.lists_collide_assemble(self.dt)
+
+    def lists_collide_assemble(self, dt):
+        """``grid.build``, ``collide`` and ``assemble`` in one kernel launch (``_lists_collide_assemble``)."""
+        self._lists_collide_assemble(dt)
+        self._assembled = True
+
+    @ti.kernel
+    def _lists_collide_assemble(self, dt_arg: ti.f64):
+        dt = ti.cast(dt_arg, self.real)  # the host passes f64; compute in the working precision
+        self.grid.lists()
+        self.model.collision.collide(dt)
+        self.rows(dt)
 
     def set_forces(self, t):
         """Each case's body force at time t (model/body_force.py; the next explicit step uses it)."""

@@ -19,6 +19,10 @@ class NoCollision(Part):
     def apply(self, dt):
         """Nothing (option collision=false)."""
 
+    @ti.func
+    def collide(self, dt):
+        """Nothing."""
+
 
 @ti.data_oriented
 class Collision(Part):
@@ -32,8 +36,12 @@ class Collision(Part):
 
     @ti.kernel
     def _collide(self, dt_arg: ti.f64):
+        self.collide(ti.cast(dt_arg, self.sim.real))  # the host passes f64; compute in the working precision
+
+    @ti.func
+    def collide(self, dt):
+        """The collision loops (the time step calls them in its fused kernel)."""
         s = self.sim
-        dt = ti.cast(dt_arg, s.real)  # the host passes f64; compute in the working precision
         cd = ti.static(self.distance)
         k1 = ti.static(self.factor)
         ti.loop_config(serialize=s.serial)
