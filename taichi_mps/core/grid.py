@@ -91,11 +91,6 @@ class NeighbourGrid:
 
     @ti.kernel
     def build(self):
-        """``lists`` in a kernel of its own (the time step calls ``lists`` in its fused kernel)."""
-        self.lists()
-
-    @ti.func
-    def lists(self):
         """Bin all particles (dummies apart), drop those outside the domain, then list the neighbours
         within cutoff: fluid and wall ones first, then the dummies."""
         if ti.static(self.serial):

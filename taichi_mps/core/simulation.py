@@ -230,17 +230,19 @@ class Simulation(MPSOperators, PressureEquation, MemoryOrder):
         self.set_forces(self.t)
         self.explicit(self.dt)
         self.reorder_when_due()
-        self.lists_collide_assemble(self.dt)
+        self.grid.build()
+        self.collide_and_assemble(self.dt)
 
-    def lists_collide_assemble(self, dt):
-        """``grid.build``, ``collide`` and ``assemble`` in one kernel launch (``_lists_collide_assemble``)."""
-        self._lists_collide_assemble(dt)
+    def collide_and_assemble(self, dt):
+        """``collide`` then ``assemble`` in one kernel launch (``_collide_and_assemble``). The grid's
+        build stays a kernel of its own: the set-up needs it alone, and a second kernel holding its
+        loops would be compiled (traced) again at every start."""
+        self._collide_and_assemble(dt)
         self._assembled = True
 
     @ti.kernel
-    def _lists_collide_assemble(self, dt_arg: ti.f64):
+    def _collide_and_assemble(self, dt_arg: ti.f64):
         dt = ti.cast(dt_arg, self.real)  # the host passes f64; compute in the working precision
-        self.grid.lists()
         self.model.collision.collide(dt)
         self.rows(dt)
 
