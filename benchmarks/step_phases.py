@@ -56,7 +56,8 @@ def wrap_phases(sim, guards, sync):
         ("reorder", sim, "reorder"),
         ("grid", sim.grid, "build"),
         ("collision", sim, "collide"),
-        ("assembly", sim, "assemble"),
+        # the step's one kernel for both (its time under 'assembly'), where the Simulation has it
+        ("assembly", sim, "collide_and_assemble" if hasattr(sim, "collide_and_assemble") else "assemble"),
         ("solve", sim.solver, "solve"),
         ("correction", sim, "correct"),
         ("guards", guards, "check_step"),
@@ -157,6 +158,8 @@ def measure(argv=None):
         f"unwrapped, as it runs: {step_ms:.2f} ms, {step_ms / nc:.3f} a case-step; its blocks "
         f"{min(plain):.2f}-{max(plain):.2f} ms)"
     )
+    if hasattr(sim, "collide_and_assemble"):
+        print("  (the collision runs in the assembly's kernel: its time is under 'assembly')")
     print(f"  CG iterations a step: {sum(iters) / len(iters):.1f} (mean of the cases)")
     share = math.ceil(args.sweep_cases / max(args.cores, 1))
     sweep_min = step_ms / nc * share * sweep_steps / 6e4
