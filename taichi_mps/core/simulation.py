@@ -205,15 +205,33 @@ class Simulation(MPSOperators, PressureEquation, MemoryOrder):
         return {"x": self.x, "lo": lo, "hi": hi, "D": self.D, "r_lap": self.re_lap, "count": count}
 
     def _upload(self):
-        self.x.from_numpy(self.pos0.astype(self.np_real))
-        self.v.from_numpy(self.vel0.astype(self.np_real))
-        self.kind.from_numpy(self.kind0)
-        self.case.from_numpy(self.case0)
-        self.pres.fill(0)
-        self.nd.fill(0)
-        self.case_nu.from_numpy(np.array([float(s.p.nu) for s in self.scenes]))
+        # one kernel for every field: each field's from_numpy or fill is a kernel variant of its own,
+        # traced and loaded from the offline cache at every start
+        nu = np.array([float(s.p.nu) for s in self.scenes], self.np_real)
+        self._upload_state(self.pos0.astype(self.np_real), self.vel0.astype(self.np_real), self.kind0, self.case0, nu)
         for part in self.model.parts():
             part.upload()
+
+    @ti.kernel
+    def _upload_state(
+        self,
+        pos: ti.types.ndarray(),
+        vel: ti.types.ndarray(),
+        kind: ti.types.ndarray(),
+        case: ti.types.ndarray(),
+        nu: ti.types.ndarray(),
+    ):
+        """The initial particles into the fields; pressure and n zero; each case's ν."""
+        for i in range(self.n):
+            for d in ti.static(range(self.dim)):
+                self.x[i][d] = pos[i, d]
+                self.v[i][d] = vel[i, d]
+            self.kind[i] = kind[i]
+            self.case[i] = case[i]
+            self.pres[i] = 0
+            self.nd[i] = 0
+        for c in range(self.n_cases):
+            self.case_nu[c] = nu[c]
 
     # ------------------------------------------------------------------ the step
     def step(self, n=1):
