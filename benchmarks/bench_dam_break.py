@@ -10,7 +10,7 @@ pressure-solver iterations and the compile time, and writes them to
 
     python benchmarks/bench_dam_break.py --mps-basic [--passes 2] [--end-time 0.1] [--D ...]
 
-runs the case of issue 28 side by side with MPS-Basic (the lab's C++ code, github MPS-Basic/MPS-Basic,
+runs the case of issue 28 (the column 0.25 x 0.5 m of the runs above) side by side with MPS-Basic (the lab's C++ code, github MPS-Basic/MPS-Basic,
 built Release with OpenMP; docs/speed.md says how): the same particles (this package's scene, written
 as MPS-Basic's .prof), from rest to ``--end-time`` at Δt = 0.04 D, each code with its own default model,
 the two runs alternating, ``--passes`` times at each D. The executable is ``$MPS_BASIC`` (default
@@ -75,7 +75,13 @@ def main(argv=None):
     )
     ap.add_argument("--mps-basic", action="store_true", help="side by side with MPS-Basic ($MPS_BASIC)")
     ap.add_argument("--passes", type=int, default=2, help="--mps-basic: alternating passes at each D")
-    ap.add_argument("--end-time", type=float, default=0.1, help="--mps-basic: simulated seconds from rest")
+    ap.add_argument(
+        "--end-time",
+        type=float,
+        nargs="+",
+        default=[0.1],
+        help="--mps-basic: simulated seconds from rest (one for every D, or one for each)",
+    )
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
     ap.add_argument("--no-save", dest="save", action="store_false", help="do not write benchmarks/results/")
     a = ap.parse_args(argv)
@@ -226,9 +232,12 @@ def compare_mps_basic(a, argv):
     print(
         f"{'D [m]':>8} {'particles':>10} {'steps':>6} {'pass':>4} {'taichi_mps p-steps/s':>21} {'MPS-Basic':>12} {'ratio':>6}"
     )
-    for D in a.D:
+    if len(a.end_time) not in (1, len(a.D)):
+        print("error: give one --end-time or one for each --D", file=sys.stderr)
+        return 2
+    for D, end_time in zip(a.D, a.end_time * len(a.D) if len(a.end_time) == 1 else a.end_time):
         dt = 0.04 * D
-        steps = int(round(a.end_time / dt))
+        steps = int(round(end_time / dt))
         with tempfile.TemporaryDirectory() as case_dir:
             settings, n, n_fluid = write_mps_basic_case(case_dir, D, dt, steps * dt)
             for k in range(a.passes):
