@@ -28,7 +28,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from taichi_mps.studies.sweep.cases import DEFAULT_RATIOS, make_cases, parse_grid, parse_sets  # noqa: E402
 
-PHASES = ("forces", "explicit", "reorder", "grid", "collision", "assembly", "solve", "correction", "guards")
+# the collision and the PPE rows are one kernel launch (Simulation.collide_and_assemble): one phase
+PHASES = ("forces", "explicit", "reorder", "grid", "collision+assembly", "solve", "correction", "guards")
 
 
 def wrap_phases(sim, guards, sync):
@@ -55,9 +56,7 @@ def wrap_phases(sim, guards, sync):
         ("explicit", sim, "explicit"),
         ("reorder", sim, "reorder"),
         ("grid", sim.grid, "build"),
-        ("collision", sim, "collide"),
-        # the step's one kernel for both (its time under 'assembly'), where the Simulation has it
-        ("assembly", sim, "collide_and_assemble" if hasattr(sim, "collide_and_assemble") else "assemble"),
+        ("collision+assembly", sim, "collide_and_assemble"),
         ("solve", sim.solver, "solve"),
         ("correction", sim, "correct"),
         ("guards", guards, "check_step"),
@@ -150,16 +149,14 @@ def measure(argv=None):
     wrapped_ms = sum(wrapped) / len(wrapped)
     phase_ms = {k: spent[k] / (per_block * args.blocks) * 1e3 for k in PHASES}
     total = sum(phase_ms.values())
-    print(f"  {'phase':12s} {'ms a step':>10s} {'ms a case-step':>15s} {'share':>7s}")
+    print(f"  {'phase':18s} {'ms a step':>10s} {'ms a case-step':>15s} {'share':>7s}")
     for k in PHASES:
-        print(f"  {k:12s} {phase_ms[k]:10.2f} {phase_ms[k] / nc:15.3f} {phase_ms[k] / total:7.1%}")
+        print(f"  {k:18s} {phase_ms[k]:10.2f} {phase_ms[k] / nc:15.3f} {phase_ms[k] / total:7.1%}")
     print(
-        f"  {'sum':12s} {total:10.2f} {total / nc:15.3f}   (the wrapped step: {wrapped_ms:.2f} ms; "
+        f"  {'sum':18s} {total:10.2f} {total / nc:15.3f}   (the wrapped step: {wrapped_ms:.2f} ms; "
         f"unwrapped, as it runs: {step_ms:.2f} ms, {step_ms / nc:.3f} a case-step; its blocks "
         f"{min(plain):.2f}-{max(plain):.2f} ms)"
     )
-    if hasattr(sim, "collide_and_assemble"):
-        print("  (the collision runs in the assembly's kernel: its time is under 'assembly')")
     print(f"  CG iterations a step: {sum(iters) / len(iters):.1f} (mean of the cases)")
     share = math.ceil(args.sweep_cases / max(args.cores, 1))
     sweep_min = step_ms / nc * share * sweep_steps / 6e4

@@ -22,7 +22,7 @@ def test_phases_cover_the_step(capsys):
     out = capsys.readouterr().out
     assert r["cases"] == 2 and r["iterations"] >= 1
     assert set(r["phase_ms"]) == set(sp.PHASES)
-    for k in ("explicit", "grid", "collision", "assembly", "solve", "correction", "guards"):
+    for k in ("explicit", "grid", "collision+assembly", "solve", "correction", "guards"):
         assert r["phase_ms"][k] > 0, k
         assert f"  {k} " in out
     # the wrapped phases are the step: what is left is the host's loop between them
