@@ -74,6 +74,7 @@ def main(argv=None):
         help="any other scene parameter (repeatable), e.g. --set preconditioner=jacobi",
     )
     ap.add_argument("--mps-basic", action="store_true", help="side by side with MPS-Basic ($MPS_BASIC)")
+    ap.add_argument("--name", default="bench_mps_basic", help="--mps-basic: the results' file name")
     ap.add_argument("--passes", type=int, default=2, help="--mps-basic: alternating passes at each D")
     ap.add_argument(
         "--end-time",
@@ -290,7 +291,7 @@ def compare_mps_basic(a, argv):
         ]
         command = "python benchmarks/bench_dam_break.py " + " ".join(argv if argv is not None else sys.argv[1:])
         data = {"mps_basic": exe if have else None, "load_average": [load[0], load_end[0]], "rows": rows}
-        for path in _results.write("bench_mps_basic", command.strip(), data, "\n".join(table)):
+        for path in _results.write(a.name, command.strip(), data, "\n".join(table)):
             print(f"wrote {path}")
     return 0
 
