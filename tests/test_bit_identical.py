@@ -1,8 +1,10 @@
 """Refactorings keep runs bit-identical: the sha256 of positions, velocities and pressures after a
-few dozen steps of three runs (a 2D dam break, a batched sloshing pair, a 3D dam break), on the cpu
-in f64 with the default model, against the hashes the code gave before the redesign of issue 30.
-A change to the physics changes these on purpose: recompute them with
-``python tests/test_bit_identical.py`` and say so in the commit."""
+few dozen steps of a 2D dam break, a batched sloshing pair and a 3D dam break with the default model,
+the model before issue 17, surface_depth and the hyperviscosity's former wall mode, on the cpu in f64.
+The hashes were taken before the redesign of issue 30 (walls_dirichlet is that redesign's dam_break)
+and again when the default became hyperviscosity_walls=neumann (issue 29). A change to the physics
+changes them on purpose: recompute them with ``python tests/test_bit_identical.py`` and say so in the
+commit."""
 
 import hashlib
 import sys
@@ -34,14 +36,17 @@ RUNS = {
         40,
     ),
     "surface_depth": ([("dam_break", {"D": 0.02, "surface_depth": 0.5})], 40),
+    # the default before hyperviscosity_walls=neumann (issue 29): its hash is the dam_break one of issue 30
+    "walls_dirichlet": ([("dam_break", {"D": 0.02, "hyperviscosity_walls": "dirichlet"})], 40),
 }
 
 EXPECTED = {
-    "dam_break": "74fdf9ac576f0b56609c126a1ac1a29aaf9b55551d89d801ce7609419643f8ad",
-    "dam_break_3d": "cb995bb9181113884340276e4ca7fab4d575657b90b50b4a75bd7be7786b1ddc",
+    "dam_break": "f9d8b9f90928bca2263ef56f5ee2aafba79740b976662817a3577fe7d34b7866",
+    "dam_break_3d": "c28ad0899c7eff234f80243fa150d7305415bcec2a1897dedb48a43a3eb22fb3",
     "model_before": "f79eaabed15488a26030f1876aa541611203ff24fa5e18f8483519ee66fdee6b",
-    "surface_depth": "4ec26a6e6a2f2bc1a408895f9d1fffcf8b7d3249478f8351e1223fdb492f0540",
-    "slosh_pair": "e3f2012b3beb72d3efc8ed735246f4a651de8bf8a867bb3c4d1ae1ce1eefd9a1",
+    "surface_depth": "aeb9d8d5f26c29933673cce3efa60a898ebd2dcb4eb7c62e244bcbf58c8e753c",
+    "walls_dirichlet": "74fdf9ac576f0b56609c126a1ac1a29aaf9b55551d89d801ce7609419643f8ad",
+    "slosh_pair": "5b976ceefb0246c233295cb34229a5b5f0fa8a65219c0d9cec3e95424e787597",
 }
 
 

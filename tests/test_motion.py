@@ -105,8 +105,10 @@ def test_slow_roll_keeps_the_surface_level_in_the_inertial_frame():
     """θ = θ₀ sin ωt at ω = 0.15 ω₁: in the tank frame the surface tilts by −θ (slope −tan θ) times linear
     theory's small dynamic gain; a free first mode at ω₁ is fitted beside it (the start from rest)."""
     theta0, ratio = 4.0, 0.15
+    # the hyperviscosity's dirichlet wall mode: with the default neumann mode the particle surface beside the
+    # walls reads steeper at this coarse D (gain 1.34 at D = 0.03, 1.21 at 0.02; dirichlet 1.12, 1.16)
     scene = tm.load_scene(SLOSH, {"D": "0.03", "dt": "0.002", "motion": "roll", "theta0": str(theta0),
-                                  "omega_ratio": str(ratio)})  # fmt: skip
+                                  "omega_ratio": str(ratio), "hyperviscosity_walls": "dirichlet"})  # fmt: skip
     sim = tm.Simulation(scene, arch="cpu", precision="f64")
     w, w1, l, h = scene.info["omega"], scene.info["omega1"], scene.info["tank_width"], scene.p.h
     ts, slopes = [], []

@@ -73,7 +73,7 @@ class ModelOptions(OptionGroup):
     # surface_depth rows of the initial lattice below the real surface (model/free_surface.py; 0: P = 0)
     hyperviscosity: float = 0.005  # c4 of a -nu4 lap(lap u) term in the explicit step, nu4 = c4 D^4/dt (0: off;
     # model/viscosity.py): damps lattice-scale modes only
-    hyperviscosity_walls: str = "dirichlet"  # ... its Laplacians over fluid and wall neighbours (dirichlet) or
+    hyperviscosity_walls: str = "neumann"  # ... its Laplacians over fluid and wall neighbours (dirichlet) or
     # over fluid neighbours alone (neumann: blind to the wall's shear)
     collision: bool = True  # particle-collision correction (MPS-Basic; model/collision.py)
     collision_distance: float = 0.75  # ... for pairs closer than this fraction of D (MPS-Basic: 0.5, made for
