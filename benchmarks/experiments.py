@@ -19,9 +19,13 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
+from still_water import parse_row as parse_variant  # 'label:name=value,...'
+
 #: label -> option set (``--set``-style values)
 VARIANTS = {
     "default": {},
+    # the default before issue 29 (the results file's "default" rows were taken with it)
+    "walls-dirichlet": dict(hyperviscosity_walls="dirichlet"),
     "before": dict(pressure_split=False, source="density", hyperviscosity=0, split_surface_plain=False),
     "hyper0": dict(hyperviscosity=0),
     "shift": dict(shifting=0.01),
@@ -40,15 +44,6 @@ LOBOVSKY_D = (0.01, 0.005)
 MM_D = (0.008, 0.004)
 QUICK = dict(lobovsky=(0.02,), mm=(0.016,))
 DT_OVER_D = 0.1  # s/m
-
-
-def parse_variant(text):
-    label, _, rest = text.partition(":")
-    sets = {}
-    for item in filter(None, (s.strip() for s in rest.split(","))):
-        k, _, v = item.partition("=")
-        sets[k.strip()] = v.strip()
-    return label.strip(), sets
 
 
 def fmt(v, spec="{:.3f}"):
