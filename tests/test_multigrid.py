@@ -44,6 +44,12 @@ def one_case():
     )
 
 
+@pytest.fixture(scope="module")
+def gs_operator(one_case):
+    """The module case's dense V-cycle (Gauss–Seidel), built once: a V-cycle a row."""
+    return operator(one_case.solver, one_case)
+
+
 def test_hierarchy(one_case):
     s = one_case.solver
     assert isinstance(s, MultigridCG) and s.preconditioner == "mg" and s.smoother == "gs"
@@ -55,10 +61,12 @@ def test_hierarchy(one_case):
 
 
 @pytest.mark.parametrize("smoother", ["gs", "jacobi"])
-def test_vcycle_symmetric_positive_definite(one_case, smoother):
+def test_vcycle_symmetric_positive_definite(one_case, gs_operator, smoother):
     sim = one_case
-    s = sim.solver if smoother == "gs" else mg_solver(sim.system, sim.pres, sim._solver_geometry(), smoother=smoother)
-    rows, A, b, B = operator(s, sim)
+    if smoother == "gs":
+        rows, A, b, B = gs_operator
+    else:
+        rows, A, b, B = operator(mg_solver(sim.system, sim.pres, sim._solver_geometry(), smoother=smoother), sim)
     assert np.abs(B - B.T).max() <= 1e-10 * np.abs(B).max()
     assert np.linalg.eigvalsh(0.5 * (B + B.T)).min() > 0
     # B A well conditioned; with Gauss–Seidel its spectrum lies in (0, 2) (the over-corrected cycle
@@ -68,9 +76,9 @@ def test_vcycle_symmetric_positive_definite(one_case, smoother):
     assert w.max() / w.min() < 20
 
 
-def test_vcycle_reduces_smooth_and_rough_error(one_case):
+def test_vcycle_reduces_smooth_and_rough_error(one_case, gs_operator):
     sim = one_case
-    rows, A, b, B = operator(sim.solver, sim)
+    rows, A, b, B = gs_operator
     x = sim.x.to_numpy()[rows]
     span = x.max(axis=0) - x.min(axis=0)
     u = (x - x.min(axis=0)) / span
@@ -93,10 +101,10 @@ def test_vcycle_reduces_smooth_and_rough_error(one_case):
         assert anorm(e1) < 0.85 * anorm(e), name
 
 
-def test_solution_equals_direct_solve(one_case):
+def test_solution_equals_direct_solve(one_case, gs_operator):
     sim = one_case
     tol = 1e-9
-    rows, A, b, _ = operator(sim.solver, sim)
+    rows, A, b, _ = gs_operator
     sim.pres.fill(0)
     it, res = sim.solver.solve(tol, 500)
     p = sim.pres.to_numpy().astype(float)
