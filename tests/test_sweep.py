@@ -99,17 +99,6 @@ def test_workers_start_without_the_nannys_malloc_trim():
     assert "\n" not in note
 
 
-def test_run_calls_returns_results_in_order_and_names_a_failure():
-    """Runs that are not scene cases (validation's still tanks) as Dask tasks on the sweep's engine."""
-    import math
-
-    from taichi_mps.studies.sweep import run_calls
-
-    assert run_calls([(math.sqrt, (x,), {}) for x in (9.0, 4.0, 1.0)], workers=2) == [3.0, 2.0, 1.0]
-    with pytest.raises(RuntimeError, match=r"sqrt \(call 2 of 2\): ValueError"):
-        run_calls([(math.sqrt, (1.0,), {}), (math.sqrt, (-1.0,), {})], workers=1)
-
-
 def test_the_last_task_takes_the_idle_cores():
     """A task's poll switches its batch's solves to every thread once it is the last one left, and not
     before; a single case and a solver without the threaded batched solve are left alone."""
@@ -319,6 +308,20 @@ def _sweep_process(address, out):
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def test_run_calls_returns_results_in_order_and_names_a_failure(cluster):
+    """Runs that are not scene cases (validation's still tanks) as Dask tasks on the sweep's engine
+    (here the real cluster's, started for the tests below anyway; the embedded cluster's engine is the
+    embedded sweep's above)."""
+    import math
+
+    from taichi_mps.studies.sweep import run_calls
+
+    address, _ = cluster
+    assert run_calls([(math.sqrt, (x,), {}) for x in (9.0, 4.0, 1.0)], scheduler=address) == [3.0, 2.0, 1.0]
+    with pytest.raises(RuntimeError, match=r"sqrt \(call 2 of 2\): ValueError"):
+        run_calls([(math.sqrt, (1.0,), {}), (math.sqrt, (-1.0,), {})], scheduler=address)
 
 
 def test_sweep_on_a_dask_scheduler_with_two_workers(cluster, tmp_path):
