@@ -77,24 +77,35 @@ def _surface_scene(D, l, h, surface, stray=None):
     return s
 
 
-def _probe_reading(scene, l, h, strip=None):
-    sim = tm.Simulation(scene)
-    probe = WallElevationProbe(l, h, strip=strip)
-    probe.bind(sim, ProbeKernels(sim))
-    pos = sim.positions(case=0)[sim.kinds(case=0) == tm.FLUID]
-    return probe.measure()[0], pos
+def _probe_readings(scenes, l, h, strips=(None,)):
+    """The wall-elevation probe's readings of each scene, one batch for them all (one set of kernels):
+    per strip, per scene; and each scene's fluid positions."""
+    sim = tm.Simulation(scenes)
+    kernels = ProbeKernels(sim)
+    probes = [WallElevationProbe(l, h, strip=strip) for strip in strips]
+    for probe in probes:
+        probe.bind(sim, kernels)
+    pos = [sim.positions(case=c)[sim.kinds(case=c) == tm.FLUID] for c in range(len(scenes))]
+    return [probe.measure() for probe in probes], pos
 
 
 def test_wall_elevation_probe_still_and_tilted_surfaces():
     D, l, h = 0.02, 0.6, 0.36
-    # still surface: exactly zero at both walls and on average
-    still, _ = _probe_reading(_surface_scene(D, l, h, lambda x: h), l, h)
-    assert np.allclose(still, 0.0, atol=1e-12)
-    # tilted surface, slope s: the walls stand at -+ s l/2 = -+0.045 m; a stray particle above the
-    # right-hand strip (no fluid neighbour) must not count
     s = 0.15
     surf = lambda x: h + s * (x - l / 2)  # noqa: E731
-    eta, pos = _probe_reading(_surface_scene(D, l, h, surf, stray=(l - 0.5 * D, h + 0.2)), l, h)
+    sink = lambda x: h - s * (x - l / 2)  # noqa: E731   mirror image: left high, right low
+    scenes = [
+        _surface_scene(D, l, h, lambda x: h),
+        # a stray particle above the right-hand strip (no fluid neighbour) must not count
+        _surface_scene(D, l, h, surf, stray=(l - 0.5 * D, h + 0.2)),
+        _surface_scene(D, l, h, surf),
+        _surface_scene(D, l, h, sink),
+    ]
+    (narrow, wide), pos = _probe_readings(scenes, l, h, strips=(None, 6 * D))
+    # still surface: exactly zero at both walls and on average
+    assert np.allclose(narrow[0], 0.0, atol=1e-12)
+    # tilted surface, slope s: the walls stand at -+ s l/2 = -+0.045 m
+    eta = narrow[1]
     left, right, mean = eta
     expected = s * l / 2
     # the reading is the top of the column nearest the wall: within slope x strip plus D of the
@@ -104,14 +115,12 @@ def test_wall_elevation_probe_still_and_tilted_surfaces():
     assert right > 0.02 and left < -0.02
     assert abs(mean) < D
     # and exactly what the documented rule gives on these positions (stray particle removed)
-    ref = wall_elevation_numpy(pos[pos[:, 1] < h + 0.1], D, l, h)
+    ref = wall_elevation_numpy(pos[1][pos[1][:, 1] < h + 0.1], D, l, h)
     assert eta == pytest.approx(ref, abs=1e-12)
+    assert narrow[2] == pytest.approx(ref, abs=1e-12)  # the same surface without the stray particle
     # a wider strip reaches columns further from the walls: lower readings on this surface
-    wide, _ = _probe_reading(_surface_scene(D, l, h, surf), l, h, strip=6 * D)
-    assert wide[1] == pytest.approx(right, abs=1e-12)  # the highest column is still the wall's
-    sink = lambda x: h - s * (x - l / 2)  # noqa: E731   mirror image: left high, right low
-    eta2, _ = _probe_reading(_surface_scene(D, l, h, sink), l, h)
-    assert eta2[0] == pytest.approx(right, abs=1e-12) and eta2[1] == pytest.approx(left, abs=1e-12)
+    assert wide[2][1] == pytest.approx(right, abs=1e-12)  # the highest column is still the wall's
+    assert narrow[3][0] == pytest.approx(right, abs=1e-12) and narrow[3][1] == pytest.approx(left, abs=1e-12)
 
 
 # ---------------------------------------------------------------- the amplitude A*
