@@ -165,12 +165,12 @@ def test_hyperviscosity_of_a_quartic():
 
 
 def test_still_slosh_tank_calms_down_from_random_velocities():
-    """The still sloshing tank (X0 = 0) from 5 mm/s RMS random fluid velocities, 1.5 s: with the
-    default model the RMS speed falls below 1 mm/s (bulk and top rows); the model before it grows."""
+    """The still sloshing tank (X0 = 0, D = 0.02) from 5 mm/s RMS random fluid velocities, 1.5 s: with
+    the default model the RMS speed falls below 1 mm/s (bulk and top rows); the model before it grows."""
     path = os.path.join(ROOT, "scenes", "slosh.py")
     res = []
     for model in (UNSPLIT_MODEL, STILL_MODEL):
-        sim = tm.Simulation(tm.load_scene(path, {"X0": 0, "end_time": 1.5, **model}))
+        sim = tm.Simulation(tm.load_scene(path, {"X0": 0, "D": 0.02, "end_time": 1.5, **model}))
         fl = sim.kind.to_numpy() == tm.FLUID
         v = sim.v.to_numpy()
         v[fl] += np.random.default_rng(0).normal(0, 0.005 / np.sqrt(2), (int(fl.sum()), 2))
