@@ -217,12 +217,9 @@ def test_motion_file_gives_the_formula_it_was_sampled_from(tmp_path):
     a = tm.load_scene(SLOSH, ov)
     b = tm.load_scene(SLOSH, {**ov, "motion": "file", "motion_file": str(tmp_path / "sway.csv")})
     a.body_force = Sway(X0, w)
-    runs = []
-    for s in (a, b):
-        sim = tm.Simulation(s, arch="cpu", precision="f64")
-        sim.step(300)
-        runs.append(sim.positions())
-    assert np.abs(runs[0] - runs[1]).max() < 1e-3 * a.p.D
+    sim = tm.Simulation([a, b], arch="cpu", precision="f64")  # one batch: each case its own body force
+    sim.step(300)
+    assert np.abs(sim.positions(0) - sim.positions(1)).max() < 1e-3 * a.p.D
 
 
 def test_pitch_is_roll_in_2d_and_about_z_in_3d():
