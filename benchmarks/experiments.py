@@ -21,12 +21,14 @@ sys.path.insert(0, HERE)
 
 from still_water import parse_row as parse_variant  # 'label:name=value,...'
 
+from taichi_mps.studies.validation import experiments as ex
+
 #: label -> option set (``--set``-style values)
 VARIANTS = {
     "default": {},
     # the default before issue 29 (the results file's "default" rows were taken with it)
     "walls-dirichlet": dict(hyperviscosity_walls="dirichlet"),
-    "before": dict(pressure_split=False, source="density", hyperviscosity=0, split_surface_plain=False),
+    "before": ex.MODEL_BEFORE,
     "hyper0": dict(hyperviscosity=0),
     "shift": dict(shifting=0.01),
     "hyper0+shift": dict(hyperviscosity=0, shifting=0.01),
@@ -40,10 +42,10 @@ VARIANTS = {
     "hyper-neumann+sd0.5": dict(hyperviscosity_walls="neumann", surface_depth=0.5),
     "hyper-neumann+ds": dict(hyperviscosity_walls="neumann", ds=True),
 }
-LOBOVSKY_D = (0.01, 0.005)
-MM_D = (0.008, 0.004)
+LOBOVSKY_D = ex.LOBOVSKY_D
+MM_D = ex.MARTIN_MOYCE_D
 QUICK = dict(lobovsky=(0.02,), mm=(0.016,))
-DT_OVER_D = 0.1  # s/m
+DT_OVER_D = ex.EXPERIMENT_DT_OVER_D  # s/m
 
 
 def fmt(v, spec="{:.3f}"):
@@ -134,7 +136,6 @@ def main(argv=None):
     import _results
 
     from taichi_mps.studies.sweep import run_calls
-    from taichi_mps.studies.validation import experiments as ex
 
     variants = {}
     for label in filter(None, args.variants.split(",")):
@@ -151,22 +152,13 @@ def main(argv=None):
     lob_D = QUICK["lobovsky"] if args.quick else tuple(float(d) for d in args.lobovsky_D.split(","))
     mm_D = QUICK["mm"] if args.quick else tuple(float(d) for d in args.mm_D.split(","))
     cases = set(args.cases.split(","))
-    specs, calls = [], []
     tmp = tempfile.TemporaryDirectory(prefix="experiments_")
-    for label, sets in variants.items():
-        for case, Ds, fn in (("lobovsky", lob_D, ex.lobovsky_run), ("martin_moyce", mm_D, ex.martin_moyce_run)):
-            if case not in cases:
-                continue
-            for D in Ds:
-                out = os.path.join(tmp.name, f"{label}_{case}_{D:g}".replace("+", "_"))
-                specs.append(dict(variant=label, options=sets, case=case, D=D, dt=args.dt_over_D * D))
-                calls.append((fn, (sets, D, args.dt_over_D * D, out), {}))
-    # the finest runs first, so the two workers end together
-    order = sorted(range(len(calls)), key=lambda i: specs[i]["D"])
-    results = run_calls([calls[i] for i in order], workers=int(args.workers))
-    new_rows = [None] * len(calls)
-    for i, res in zip(order, results):
-        new_rows[i] = dict(specs[i], **res)
+    specs, calls = ex.experiment_calls(variants, tmp.name, lob_D, mm_D, args.dt_over_D, cases)
+    results = run_calls(calls, workers=int(args.workers))
+    new_rows = []
+    for spec, res in zip(specs, results):
+        spec = {k: v for k, v in spec.items() if k != "out_dir"}
+        new_rows.append(dict(spec, **res))
     tmp.cleanup()
     name = args.name + ("_quick" if args.quick else "")
     path = os.path.join(_results.RESULTS, name + ".json")

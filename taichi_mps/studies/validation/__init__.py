@@ -28,6 +28,11 @@ Items (``--only`` picks some, comma-separated):
     The amplitude-response curve A*/l against omega/omega_1 with linear theory, from
     ``python -m taichi_mps.sweep`` (:mod:`taichi_mps.studies.sweep`), or a finished sweep's folder
     (``--sweep-dir``); marked *pending* if the sweep gave no amplitudes.
+``experiments``
+    Lobovsky et al. (2014, H = 0.3 m: P1 arrival, mean P1..P4 against the experiment's band) and the
+    Martin & Moyce column (front, Table 2; residual column, Table 6), each at two resolutions, for the
+    default model and the model before issue 29 (:mod:`.experiments`); experiments.png: P1..P4 of the
+    finer default run over the experiment's band.
 
 ``--quick`` runs every item at a coarse resolution, for tests and development; its numbers are not
 validation results.
@@ -43,6 +48,7 @@ from .items import (
     ITEMS,
     _sloshing_report,
     item_convergence,
+    item_experiments,
     item_front,
     item_front3d,
     item_hydrostatic,
@@ -73,6 +79,7 @@ __all__ = [
     "ITEMS",
     "_sloshing_report",
     "item_convergence",
+    "item_experiments",
     "item_front",
     "item_front3d",
     "item_hydrostatic",

@@ -6,7 +6,16 @@ import sys
 import time
 
 from ...output.provenance import code_version, machine_line
-from .items import ITEMS, item_convergence, item_front, item_front3d, item_hydrostatic, item_sloshing, item_snapshots
+from .items import (
+    ITEMS,
+    item_convergence,
+    item_experiments,
+    item_front,
+    item_front3d,
+    item_hydrostatic,
+    item_sloshing,
+    item_snapshots,
+)
 from .report import Report
 from .runs import SETTINGS
 
@@ -14,7 +23,7 @@ from .runs import SETTINGS
 def main(argv=None):
     ap = argparse.ArgumentParser(
         prog="python -m taichi_mps.validate",
-        description="Validation figures and tables (dam break, convergence, hydrostatics, sloshing).",
+        description="Validation figures and tables (dam break, convergence, hydrostatics, sloshing, experiments).",
     )
     ap.add_argument("--out-dir", default=os.path.join("out", "validation"), help="output folder")
     ap.add_argument("--quick", action="store_true", help="coarse resolutions (tests, development)")
@@ -60,6 +69,7 @@ def main(argv=None):
         snapshots=item_snapshots,
         convergence=item_convergence,
         hydrostatic=item_hydrostatic,
+        experiments=item_experiments,
     )
     command = "python -m taichi_mps.validate " + " ".join(argv if argv is not None else sys.argv[1:])
     for item in items:

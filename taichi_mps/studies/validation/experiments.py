@@ -50,6 +50,13 @@ PEAK_WINDOW = (2.0, 3.5)
 TRANSDUCER_WINDOW = 0.002
 #: fronts: Lobovsky's up to the wall (X = 3.37 at T = 2.59); Martin & Moyce's Table 2 up to T = 3
 FRONT_T_MAX = 2.5
+#: the two resolutions each case is run at (m), coarse first
+LOBOVSKY_D = (0.01, 0.005)
+MARTIN_MOYCE_D = (0.008, 0.004)
+#: time step over spacing in both cases [s/m] (the issue's D = 0.005 m, dt = 0.0005 s)
+EXPERIMENT_DT_OVER_D = 0.1
+#: the model before issue 29, the one the default is put beside
+MODEL_BEFORE = dict(pressure_split=False, source="density", hyperviscosity=0, split_surface_plain=False)
 
 
 class Table(NamedTuple):
@@ -295,12 +302,12 @@ def _scored(record, out_dir, score):
     return result
 
 
-def lobovsky_run(numerics, D, dt, out_dir, arch="cpu"):
-    """Run Lobovsky's H = 0.3 m case with the option set ``numerics`` ({name: value}) in ``out_dir``;
-    returns :func:`lobovsky_scores` with the run's status, size and time."""
+def lobovsky_run(numerics, D, dt, out_dir, arch="cpu", end_T=MEAN_WINDOW[1] + 0.1):
+    """Run Lobovsky's H = 0.3 m case with the option set ``numerics`` ({name: value}) in ``out_dir`` to
+    T = ``end_T``; returns :func:`lobovsky_scores` with the run's status, size and time."""
     from .runs import run_dam_break
 
-    overrides = dict(lobovsky_overrides(D, dt), **numerics)
+    overrides = dict(lobovsky_overrides(D, dt, end_T=end_T), **numerics)
     record = run_dam_break(overrides, out_dir, arch=arch)
 
     def score(data, summary):
@@ -331,3 +338,38 @@ def martin_moyce_run(numerics, D, dt, out_dir, a=0.146, tank_width=1.5, end_tau=
         )
 
     return _scored(record, out_dir, score)
+
+
+def experiment_calls(
+    variants,
+    out_root,
+    lobovsky_D=LOBOVSKY_D,
+    martin_moyce_D=MARTIN_MOYCE_D,
+    dt_over_D=EXPERIMENT_DT_OVER_D,
+    cases=("lobovsky", "martin_moyce"),
+    arch="cpu",
+    lobovsky_end_T=MEAN_WINDOW[1] + 0.1,
+    martin_moyce_end_tau=7.6,
+):
+    """The runs of every (variant, case, D) for :func:`taichi_mps.studies.sweep.run_calls`, the finest
+    first (so the workers end together). ``variants``: {label: option set}; each run in its folder
+    under ``out_root``. Returns (specs, calls): specs[i] = dict(variant, options, case, D, dt, out_dir)
+    describes calls[i] = (function, args, kwargs)."""
+    import os
+
+    specs, calls = [], []
+    for label, sets in variants.items():
+        for case, Ds in (("lobovsky", lobovsky_D), ("martin_moyce", martin_moyce_D)):
+            if case not in cases:
+                continue
+            for D in Ds:
+                dt = dt_over_D * D
+                out = os.path.join(out_root, f"{label}_{case}_{D:g}".replace("+", "_"))
+                if case == "lobovsky":
+                    call = (lobovsky_run, (sets, D, dt, out), dict(arch=arch, end_T=lobovsky_end_T))
+                else:
+                    call = (martin_moyce_run, (sets, D, dt, out), dict(arch=arch, end_tau=martin_moyce_end_tau))
+                specs.append(dict(variant=label, options=sets, case=case, D=D, dt=dt, out_dir=out))
+                calls.append(call)
+    order = sorted(range(len(calls)), key=lambda i: specs[i]["D"])
+    return [specs[i] for i in order], [calls[i] for i in order]

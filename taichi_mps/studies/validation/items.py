@@ -15,6 +15,7 @@ from .. import reference
 from ..sweep import run_calls
 from ..sweep.cases import Case, format_value
 from ..sweep.cli import main as sweep_main
+from . import experiments as ex
 from .metrics import (
     OFF_RESONANCE,
     REFERENCES,
@@ -26,7 +27,14 @@ from .metrics import (
     layer_profile_difference,
     sloshing_deviations,
 )
-from .plots import plot_convergence, plot_fronts, plot_hydrostatic, plot_sloshing, plot_snapshots
+from .plots import (
+    plot_convergence,
+    plot_fronts,
+    plot_hydrostatic,
+    plot_lobovsky_pressures,
+    plot_sloshing,
+    plot_snapshots,
+)
 from .report import _fmt
 from .runs import (
     DT_OVER_D,
@@ -470,4 +478,98 @@ def _sloshing_report(rep, res):
     return res
 
 
-ITEMS = ("front", "front3d", "snapshots", "convergence", "hydrostatic", "sloshing")
+#: the models put side by side against the experiments
+EXPERIMENT_MODELS = {"default": {}, "before": ex.MODEL_BEFORE}
+
+
+def _band(r, k):
+    """Mean P_k over the window, '✓' when inside the experiment's 2.5–97.5 % band."""
+    return f"{_fmt(r[f'mean_P{k}'], 2)}{' ✓' if r[f'mean_P{k}_in_band'] else ''}"
+
+
+def item_experiments(rep, cfg, arch, precision, log):
+    """Lobovsky et al. 2014 (H = 0.3 m) and the Martin & Moyce column, each at two resolutions, for the
+    default model and the model before issue 29, as calls on the sweep's engine
+    (:func:`experiments.experiment_calls`); scores by :mod:`experiments`. ``precision`` is the runs'
+    default (the scenes' own)."""
+    lob_D = (cfg["exp_lobovsky_D"], cfg["exp_lobovsky_D_fine"])
+    mm_D = (cfg["exp_mm_D"], cfg["exp_mm_D_fine"])
+    specs, calls = ex.experiment_calls(
+        EXPERIMENT_MODELS,
+        os.path.join(rep.out_dir, "runs", "experiments"),
+        lobovsky_D=lob_D,
+        martin_moyce_D=mm_D,
+        arch=arch,
+        lobovsky_end_T=cfg["exp_lobovsky_end_T"],
+        martin_moyce_end_tau=cfg["exp_mm_end_tau"],
+    )
+    results = run_calls(calls, arch=arch)
+    runs = {(s["variant"], s["case"], s["D"]): dict(s, **r) for s, r in zip(specs, results)}
+    lines = [
+        "### Against modern experiments (Lobovsky et al. 2014, Martin & Moyce 1952)",
+        "",
+        "The default model and the model before issue 29 ("
+        + ", ".join(f"{k}={v}" for k, v in ex.MODEL_BEFORE.items())
+        + f"), Δt = {ex.EXPERIMENT_DT_OVER_D:g}·D s/m. Lobovsky, H = 0.3 m: T = t√(g/H), p/(ρgH); arrival: P1 "
+        f"(3 mm) first above {ex.ARRIVAL_THRESHOLD:g}; means over T ∈ [{ex.MEAN_WINDOW[0]:g}, {ex.MEAN_WINDOW[1]:g}], "
+        "✓ inside the experiment's 2.5–97.5 % band. Martin & Moyce: front RMS of Z over T ≤ 3 (Table 2), column "
+        "RMS of η/(2a) over Table 6.",
+        "",
+        "| model | D (Lob.) [m] | P1 arrival T | err % | mean P1 | mean P2 | mean P3 | mean P4 | D (M&M) [m] | "
+        "M&M front RMS | M&M column RMS | status | run [s] (Lob. + M&M) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for model in EXPERIMENT_MODELS:
+        for dl, dm in zip(lob_D, mm_D):
+            lob, mm = runs[(model, "lobovsky", dl)], runs[(model, "martin_moyce", dm)]
+            case_l, case_m = f"{model} D={dl:g}", f"{model} D={dm:g}"
+            rep.add("experiments", case_l, "arrival_T", lob["arrival"], "T")
+            rep.add("experiments", case_l, "arrival_error", 100 * lob["arrival_error"], "%")
+            for k in range(1, 5):
+                rep.add("experiments", case_l, f"mean_P{k}", lob[f"mean_P{k}"], "rho g H")
+                rep.add("experiments", case_l, f"mean_P{k}_in_band", int(lob[f"mean_P{k}_in_band"]))
+            rep.add("experiments", case_m, "martin_moyce_front_rms", mm["front_rms"])
+            rep.add("experiments", case_m, "martin_moyce_column_rms", mm["column_rms"])
+            status = (
+                "completed" if lob["status"] == mm["status"] == "completed" else f"{lob['status']} / {mm['status']}"
+            )
+            lines.append(
+                f"| {model} | {dl:g} | {_fmt(lob['arrival'])} | {_fmt(100 * lob['arrival_error'], 1)} | "
+                + " | ".join(_band(lob, k) for k in range(1, 5))
+                + f" | {dm:g} | {_fmt(mm['front_rms'])} | {_fmt(mm['column_rms'])} | {status} | "
+                f"{lob['wall_s']:.0f} + {mm['wall_s']:.0f} |"
+            )
+            log(
+                f"experiments {model} D={dl:g}/{dm:g}: arrival {lob['arrival']:.3f} "
+                f"({100 * lob['arrival_error']:+.1f} %), M&M column RMS {mm['column_rms']:.3f}"
+            )
+    e = runs[("default", "lobovsky", lob_D[0])]
+    rep.add("experiments", "experiment", "arrival_T", e["arrival_exp"], "T")
+    for k in range(1, 5):
+        rep.add("experiments", "experiment", f"mean_P{k}", e[f"mean_P{k}_median"], "rho g H")
+    lines.append(
+        f"| **experiment** (median; band) | – | {e['arrival_exp']:.3f} | ±2 | "
+        + " | ".join(
+            f"{e[f'mean_P{k}_median']:.2f} ({e[f'mean_P{k}_q025']:.2f}–{e[f'mean_P{k}_q975']:.2f})" for k in range(1, 5)
+        )
+        + " | – | 0 | ≤ 0.03 | | |"
+    )
+    fine = runs[("default", "lobovsky", min(lob_D))]
+    data = np.genfromtxt(os.path.join(fine["out_dir"], "probes.csv"), delimiter=",", names=True)
+    with open(os.path.join(fine["out_dir"], "summary.json")) as f:
+        par = json.load(f)["parameters"]
+    rho, g, H = float(par["rho"]), float(par["g"]), ex.LOBOVSKY_H300["H"]
+    P = np.column_stack([data[c] for c in data.dtype.names if c.startswith("p_wall_")]) / (rho * g * H)
+    plot_lobovsky_pressures(
+        data["t"] * np.sqrt(g / H),
+        P,
+        ex.lobovsky_pressure().columns,
+        os.path.join(rep.out_dir, "experiments.png"),
+        f"Lobovsky et al. 2014, H = 0.3 m: the default model at D = {min(lob_D):g} m",
+    )
+    lines += ["", "![experiments](experiments.png)"]
+    rep.section("\n".join(lines))
+    return runs
+
+
+ITEMS = ("front", "front3d", "snapshots", "convergence", "hydrostatic", "sloshing", "experiments")

@@ -205,3 +205,29 @@ def plot_sloshing(res, dev, path):
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def plot_lobovsky_pressures(T, P, exp, path, title):
+    """The four wall sensors' p/(rho g H) against T = t sqrt(g/H), each in its panel over the
+    experiment's median and 2.5-97.5 % band (Lobovsky et al. 2014); ``P`` shape (n, 4), ``exp`` the
+    columns of :func:`experiments.lobovsky_pressure`."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(9.0, 6.0), sharex=True)
+    for k, ax in enumerate(axes.ravel()):
+        s = f"P{k + 1}"
+        ax.fill_between(exp["T"], exp[f"{s}_q025"], exp[f"{s}_q975"], color="0.8", label="experiment 2.5–97.5 %")
+        ax.plot(exp["T"], exp[f"{s}_median"], color="k", lw=1, label="experiment median")
+        ax.plot(T, P[:, k], color="tab:blue", lw=0.8, label="this code")
+        ax.set_xlim(0, min(7.0, max(float(T[-1]), 3.0)))
+        ax.set_ylim(-0.2, max(2.0, 1.2 * float(np.nanmax(exp[f"{s}_q975"]))))
+        ax.set_title(s, fontsize=10)
+        ax.grid(alpha=0.3)
+        if k >= 2:
+            ax.set_xlabel(r"$T = t\sqrt{g/H}$")
+        if k % 2 == 0:
+            ax.set_ylabel(r"$p/\rho g H$")
+    axes[0, 0].legend(fontsize=8, loc="upper left")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

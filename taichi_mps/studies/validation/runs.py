@@ -39,6 +39,13 @@ SETTINGS = {
         front3d_D=0.01,
         front3d_depth=0.1,
         front3d_end=0.4,
+        # experiments: Lobovsky 2014 and Martin & Moyce 1952, each at two D (experiments.py's)
+        exp_lobovsky_D=0.01,
+        exp_lobovsky_D_fine=0.005,
+        exp_lobovsky_end_T=6.1,
+        exp_mm_D=0.008,
+        exp_mm_D_fine=0.004,
+        exp_mm_end_tau=7.6,
     ),
     "quick": dict(
         front_D=0.02,
@@ -60,6 +67,12 @@ SETTINGS = {
         front3d_D=0.146 / 8,
         front3d_depth=4 * 0.146 / 8,
         front3d_end=0.35,
+        exp_lobovsky_D=0.04,
+        exp_lobovsky_D_fine=0.02,
+        exp_lobovsky_end_T=6.1,
+        exp_mm_D=0.032,
+        exp_mm_D_fine=0.016,
+        exp_mm_end_tau=7.6,
     ),
 }
 
