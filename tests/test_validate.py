@@ -298,3 +298,79 @@ def test_front3d_item_tables_both_runs_against_the_references(tmp_path, monkeypa
     assert val[("3d_vs_2d", "rms_difference")] == pytest.approx(0.3, abs=1e-6)
     assert os.path.getsize(tmp_path / "front_3d.png") > 0
     assert "| 3D | 27,108 |" in rep.sections["front3d"][-1]
+
+
+def test_experiments_item_tables_both_models_at_two_resolutions(tmp_path, monkeypatch):
+    """item_experiments runs Lobovsky and Martin & Moyce at two D for the default and the model before,
+    as calls on the sweep's engine, and writes rows, a section and experiments.png. The runs (8 of them,
+    too dear for the suite even at a tiny size) are stood in for: each writes the probes.csv and
+    summary.json a run leaves and is scored by the real scores; the default's record is the experiment's
+    median (arrival error 0, every mean in the band), the model before's the same 10 % late."""
+    from taichi_mps.studies import reference
+    from taichi_mps.studies.validation import experiments as ex
+
+    rho, g, H = 1000.0, 9.81, ex.LOBOVSKY_H300["H"]
+    med = ex.lobovsky_pressure().columns
+    calls = []
+
+    def fake_lobovsky(numerics, D, dt, out_dir, arch="cpu", end_T=6.1):
+        calls.append(("lobovsky", dict(numerics), D, dt, end_T))
+        late = 1.1 if numerics else 1.0
+        T = np.linspace(0, end_T, 1500)
+        P = np.column_stack([np.interp(T / late, med["T"], med[f"P{k}_median"]) for k in range(1, 5)])
+        t = T / np.sqrt(g / H)
+        os.makedirs(out_dir)
+        header = "t," + ",".join(f"p_wall_{k}" for k in range(4))
+        np.savetxt(
+            os.path.join(out_dir, "probes.csv"),
+            np.column_stack([t, rho * g * H * P]),
+            delimiter=",",
+            header=header,
+            comments="",
+        )
+        with open(os.path.join(out_dir, "summary.json"), "w") as f:
+            json.dump(dict(parameters=dict(rho=rho, g=g)), f)
+        return dict(ex.lobovsky_scores(t, rho * g * H * P, rho=rho, g=g), status="completed", wall_s=1.0)
+
+    def fake_martin_moyce(numerics, D, dt, out_dir, arch="cpu", end_tau=7.6):
+        calls.append(("martin_moyce", dict(numerics), D, dt, end_tau))
+        a = 0.146
+        front, col = reference.load_front("martin_moyce"), ex.martin_moyce_column().columns
+        t = np.linspace(0, end_tau / np.sqrt(g / a), 400)
+        x = a * np.interp(t * np.sqrt(2 * g / a), front.T, front.Z)
+        h = 2 * a * np.interp(t * np.sqrt(g / a), col["tau"], col["H"]) * (1.0 + 10 * D)
+        return dict(ex.martin_moyce_scores(t, x, h, a, g=g), status="completed", wall_s=1.0)
+
+    monkeypatch.setattr(ex, "lobovsky_run", fake_lobovsky)
+    monkeypatch.setattr(ex, "martin_moyce_run", fake_martin_moyce)
+    monkeypatch.setattr(validation_items, "run_calls", lambda calls, **kw: [fn(*a, **k) for fn, a, k in calls])
+    out = str(tmp_path / "v")
+    sets = ["--set", "exp_lobovsky_D=0.06", "--set", "exp_lobovsky_D_fine=0.05", "--set", "exp_lobovsky_end_T=6.1"]
+    sets += ["--set", "exp_mm_D=0.0487", "--set", "exp_mm_D_fine=0.0365"]
+    assert validation.main(["--out-dir", out, "--only", "experiments", "--quick"] + sets) == 0
+    # both models, both cases, both resolutions, Δt from D
+    assert len(calls) == 8 and {(c[0], c[2]) for c in calls} == {
+        ("lobovsky", 0.06),
+        ("lobovsky", 0.05),
+        ("martin_moyce", 0.0487),
+        ("martin_moyce", 0.0365),
+    }
+    assert all(c[3] == pytest.approx(ex.EXPERIMENT_DT_OVER_D * c[2]) for c in calls)
+    assert {tuple(sorted(c[1].items())) for c in calls} == {(), tuple(sorted(ex.MODEL_BEFORE.items()))}
+    rows = [r for r in _rows(os.path.join(out, "validation.csv")) if r["item"] == "experiments"]
+    val = {(r["case"], r["quantity"]): float(r["value"]) for r in rows}
+    assert all(np.isfinite(list(val.values())))
+    for D in (0.06, 0.05):
+        assert val[(f"default D={D:g}", "arrival_error")] == pytest.approx(0, abs=0.1)
+        assert val[(f"before D={D:g}", "arrival_error")] == pytest.approx(10, abs=0.3)
+        assert all(val[(f"default D={D:g}", f"mean_P{k}_in_band")] == 1 for k in range(1, 5))
+    for model in ("default", "before"):
+        assert (
+            val[(f"{model} D=0.0365", "martin_moyce_column_rms")]
+            < val[(f"{model} D=0.0487", "martin_moyce_column_rms")]
+        )
+        assert val[(f"{model} D=0.0487", "martin_moyce_front_rms")] < 0.01
+    assert val[("experiment", "arrival_T")] == pytest.approx(2.446, abs=0.01)
+    md = open(os.path.join(out, "validation.md")).read()
+    assert "Against modern experiments" in md and "| before | 0.05 |" in md and "experiments.png" in md
+    assert os.path.getsize(os.path.join(out, "experiments.png")) > 0
