@@ -313,7 +313,7 @@ def test_experiments_item_tables_both_models_at_two_resolutions(tmp_path, monkey
     med = ex.lobovsky_pressure().columns
     calls = []
 
-    def fake_lobovsky(numerics, D, dt, out_dir, arch="cpu", end_T=6.1):
+    def fake_lobovsky(numerics, D, dt, out_dir, arch="cpu", end_T=6.1, precision=None):
         calls.append(("lobovsky", dict(numerics), D, dt, end_T))
         late = 1.1 if numerics else 1.0
         T = np.linspace(0, end_T, 1500)
@@ -332,7 +332,7 @@ def test_experiments_item_tables_both_models_at_two_resolutions(tmp_path, monkey
             json.dump(dict(parameters=dict(rho=rho, g=g)), f)
         return dict(ex.lobovsky_scores(t, rho * g * H * P, rho=rho, g=g), status="completed", wall_s=1.0)
 
-    def fake_martin_moyce(numerics, D, dt, out_dir, arch="cpu", end_tau=7.6):
+    def fake_martin_moyce(numerics, D, dt, out_dir, arch="cpu", end_tau=7.6, precision=None):
         calls.append(("martin_moyce", dict(numerics), D, dt, end_tau))
         a = 0.146
         front, col = reference.load_front("martin_moyce"), ex.martin_moyce_column().columns

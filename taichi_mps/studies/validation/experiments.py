@@ -302,13 +302,13 @@ def _scored(record, out_dir, score):
     return result
 
 
-def lobovsky_run(numerics, D, dt, out_dir, arch="cpu", end_T=MEAN_WINDOW[1] + 0.1):
+def lobovsky_run(numerics, D, dt, out_dir, arch="cpu", end_T=MEAN_WINDOW[1] + 0.1, precision=None):
     """Run Lobovsky's H = 0.3 m case with the option set ``numerics`` ({name: value}) in ``out_dir`` to
     T = ``end_T``; returns :func:`lobovsky_scores` with the run's status, size and time."""
     from .runs import run_dam_break
 
     overrides = dict(lobovsky_overrides(D, dt, end_T=end_T), **numerics)
-    record = run_dam_break(overrides, out_dir, arch=arch)
+    record = run_dam_break(overrides, out_dir, arch=arch, precision=precision)
 
     def score(data, summary):
         p = summary["parameters"]
@@ -320,7 +320,9 @@ def lobovsky_run(numerics, D, dt, out_dir, arch="cpu", end_T=MEAN_WINDOW[1] + 0.
     return _scored(record, out_dir, score)
 
 
-def martin_moyce_run(numerics, D, dt, out_dir, a=0.146, tank_width=1.5, end_tau=7.6, arch="cpu", g=9.81):
+def martin_moyce_run(
+    numerics, D, dt, out_dir, a=0.146, tank_width=1.5, end_tau=7.6, arch="cpu", g=9.81, precision=None
+):
     """Run the Martin & Moyce column (a wide, 2a high) in a tank ``tank_width`` long (long enough that no
     reflection returns to the back wall before tau = ``end_tau``) with ``numerics``; returns
     :func:`martin_moyce_scores` with the run's status, size and time."""
@@ -329,7 +331,7 @@ def martin_moyce_run(numerics, D, dt, out_dir, a=0.146, tank_width=1.5, end_tau=
     overrides = dict(
         L=a, tank_width=tank_width, D=D, dt=dt, end_time=end_tau / math.sqrt(g / a), probe_interval=dt, **numerics
     )
-    record = run_dam_break(overrides, out_dir, arch=arch)
+    record = run_dam_break(overrides, out_dir, arch=arch, precision=precision)
 
     def score(data, summary):
         L = float(summary["L"])  # the column as built
@@ -350,6 +352,7 @@ def experiment_calls(
     arch="cpu",
     lobovsky_end_T=MEAN_WINDOW[1] + 0.1,
     martin_moyce_end_tau=7.6,
+    precision=None,
 ):
     """The runs of every (variant, case, D) for :func:`taichi_mps.studies.sweep.run_calls`, the finest
     first (so the workers end together). ``variants``: {label: option set}; each run in its folder
@@ -366,9 +369,17 @@ def experiment_calls(
                 dt = dt_over_D * D
                 out = os.path.join(out_root, f"{label}_{case}_{D:g}".replace("+", "_"))
                 if case == "lobovsky":
-                    call = (lobovsky_run, (sets, D, dt, out), dict(arch=arch, end_T=lobovsky_end_T))
+                    call = (
+                        lobovsky_run,
+                        (sets, D, dt, out),
+                        dict(arch=arch, end_T=lobovsky_end_T, precision=precision),
+                    )
                 else:
-                    call = (martin_moyce_run, (sets, D, dt, out), dict(arch=arch, end_tau=martin_moyce_end_tau))
+                    call = (
+                        martin_moyce_run,
+                        (sets, D, dt, out),
+                        dict(arch=arch, end_tau=martin_moyce_end_tau, precision=precision),
+                    )
                 specs.append(dict(variant=label, options=sets, case=case, D=D, dt=dt, out_dir=out))
                 calls.append(call)
     order = sorted(range(len(calls)), key=lambda i: specs[i]["D"])

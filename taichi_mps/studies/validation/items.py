@@ -490,8 +490,7 @@ def _band(r, k):
 def item_experiments(rep, cfg, arch, precision, log):
     """Lobovsky et al. 2014 (H = 0.3 m) and the Martin & Moyce column, each at two resolutions, for the
     default model and the model before issue 29, as calls on the sweep's engine
-    (:func:`experiments.experiment_calls`); scores by :mod:`experiments`. ``precision`` is the runs'
-    default (the scenes' own)."""
+    (:func:`experiments.experiment_calls`); scores by :mod:`experiments`."""
     lob_D = (cfg["exp_lobovsky_D"], cfg["exp_lobovsky_D_fine"])
     mm_D = (cfg["exp_mm_D"], cfg["exp_mm_D_fine"])
     specs, calls = ex.experiment_calls(
@@ -502,6 +501,7 @@ def item_experiments(rep, cfg, arch, precision, log):
         arch=arch,
         lobovsky_end_T=cfg["exp_lobovsky_end_T"],
         martin_moyce_end_tau=cfg["exp_mm_end_tau"],
+        precision=precision,
     )
     results = run_calls(calls, arch=arch)
     runs = {(s["variant"], s["case"], s["D"]): dict(s, **r) for s, r in zip(specs, results)}
