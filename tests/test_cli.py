@@ -18,6 +18,7 @@ import imageio.v3 as iio
 import meshio
 import numpy as np
 import pytest
+from xtest import XTest
 
 from taichi_mps import cli
 
@@ -288,25 +289,10 @@ def _xvfb():
 
 
 def _send_keys(display, keys):
-    x11, xtst = ctypes.CDLL("libX11.so.6"), ctypes.CDLL("libXtst.so.6")
-    x11.XOpenDisplay.restype = ctypes.c_void_p
-    x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
-    x11.XStringToKeysym.restype = ctypes.c_ulong
-    x11.XStringToKeysym.argtypes = [ctypes.c_char_p]
-    x11.XKeysymToKeycode.restype = ctypes.c_ubyte
-    x11.XKeysymToKeycode.argtypes = [ctypes.c_void_p, ctypes.c_ulong]
-    x11.XFlush.argtypes = x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
-    xtst.XTestFakeKeyEvent.argtypes = [ctypes.c_void_p, ctypes.c_uint, ctypes.c_int, ctypes.c_ulong]
-    xtst.XTestFakeMotionEvent.argtypes = [ctypes.c_void_p] + [ctypes.c_int] * 3 + [ctypes.c_ulong]
-    d = x11.XOpenDisplay(display.encode())
-    assert d, display
-    xtst.XTestFakeMotionEvent(d, -1, 40, 40, 0)  # pointer into the window: it gets the keys
+    x = XTest(display)
     for key in keys:
-        code = x11.XKeysymToKeycode(d, x11.XStringToKeysym(key.encode()))
-        xtst.XTestFakeKeyEvent(d, code, 1, 0)
-        xtst.XTestFakeKeyEvent(d, code, 0, 0)
-        x11.XFlush(d)
-    x11.XCloseDisplay(d)
+        x.key(key, at=(40, 40))  # the pointer in the window: it gets the keys
+    x.close()
 
 
 def test_preview_window_pause_resume_quit_under_xvfb(tmp_path):
