@@ -97,11 +97,9 @@ class ProbeTable(Output):
             if rows is not None:
                 with open(path, "r+b") as f:
                     f.truncate(int(rows[c]))
-                f = open(path, "a", newline="", buffering=1)
-                w = csv.writer(f)
-            else:
-                f = open(path, "w", newline="", buffering=1)
-                w = csv.writer(f)
+            f = open(path, "a" if rows is not None else "w", newline="", buffering=1)
+            w = csv.writer(f)
+            if rows is None:
                 w.writerow(["t"] + [name for pr in probes[c] for name in pr.columns])
             self.files.append(f)
             self.writers.append(w)
@@ -145,14 +143,22 @@ class ProbeTable(Output):
 
 
 class FrameFields(Every):
-    """Case 0's fields for a frame and its snapshots; the pressure is the mean of the last K steps
-    with ``pressure_average`` = K, read once a frame and shared by the movie and the snapshots. As an
-    output (after those two) it reads the mean at every frame, drawn or not, so each frame's mean
-    starts afresh."""
+    """Case 0's fields for a frame and its snapshots, each read from the device once a step and shared
+    by the movie and the snapshots; the pressure is the mean of the last K steps with
+    ``pressure_average`` = K. As an output (after those two) it reads the mean at every frame, drawn
+    or not, so each frame's mean starts afresh."""
+
+    READS = dict(
+        position=lambda sim: sim.positions(case=0),
+        velocity=lambda sim: sim.velocities(case=0),
+        number_density=lambda sim: sim.number_density(case=0),
+        type=lambda sim: sim.kinds(case=0),
+        free_surface=lambda sim: sim.free_surface(case=0),
+    )
 
     def __init__(self, sim, every, average=None):
         self.sim, self.every, self.average = sim, every, average
-        self._pressure = None
+        self._step, self._read = None, {}
 
     def due(self, k):
         return self.average is not None and k % self.every == 0
@@ -160,12 +166,21 @@ class FrameFields(Every):
     def write(self, k):
         self.pressure()
 
+    def get(self, name):
+        """The field ``name`` (a key of READS, or "pressure") of case 0 at the current step."""
+        if self._step != self.sim.steps:
+            self._step, self._read = self.sim.steps, {}
+        if name not in self._read:
+            if name != "pressure":
+                self._read[name] = self.READS[name](self.sim)
+            elif self.average is None:
+                self._read[name] = self.sim.pressures(case=0)
+            else:
+                self._read[name] = self.average.read(case=0)
+        return self._read[name]
+
     def pressure(self):
-        if self.average is None:
-            return self.sim.pressures(case=0)
-        if self._pressure is None or self._pressure[0] != self.sim.steps:
-            self._pressure = (self.sim.steps, self.average.read(case=0))
-        return self._pressure[1]
+        return self.get("pressure")
 
 
 class Frames(Every):
@@ -199,10 +214,11 @@ class Frames(Every):
     def write(self, k):
         t0 = time.perf_counter()
         sim = self.sim
+        get = self.fields.get
         snapshot = (
-            sim.positions(case=0),
-            sim.kinds(case=0),
-            {"pressure": self.fields.pressure(), "speed": np.linalg.norm(sim.velocities(case=0), axis=1)},
+            get("position"),
+            get("type"),
+            {"pressure": get("pressure"), "speed": np.linalg.norm(get("velocity"), axis=1)},
         )
         img = self.renderer.render(*snapshot, sim.t) if self.renderer is not None else None
         if self.movie is not None:
@@ -258,14 +274,8 @@ class Snapshots(Output):
         index = k // self.frame_every
         vtu, npz = self._wanted(index)
         sim = self.sim
-        fields = dict(
-            position=sim.positions(case=0),
-            velocity=sim.velocities(case=0),
-            pressure=self.fields.pressure(),
-            number_density=sim.number_density(case=0),
-            type=sim.kinds(case=0),
-            free_surface=sim.free_surface(case=0),
-        )
+        names = ("position", "velocity", "pressure", "number_density", "type", "free_surface")
+        fields = {name: self.fields.get(name) for name in names}
         if vtu:
             self._open_vtu().write(sim.t, fields["position"], {k: v for k, v in fields.items() if k != "position"})
         if npz:
