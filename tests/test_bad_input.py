@@ -186,6 +186,10 @@ def test_bad_options(tmp_path, capfd, argv, expect):
     _bad(tmp_path, capfd, [DAM] + FAST + argv, expect)
 
 
+def test_extrapolated_surface_pressure_needs_a_depth(tmp_path, capfd):
+    _bad(tmp_path, capfd, [DAM] + FAST + ["--set", "surface_pressure=extrapolated"], "surface_depth=0.5")
+
+
 def test_unwritable_output_folder(tmp_path, capfd):
     blocker = tmp_path / "a_file"
     blocker.write_text("")

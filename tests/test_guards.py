@@ -90,6 +90,18 @@ def test_viscous_warning_and_refusal():
     assert "use dt <= 0.000857" in errors[0]
 
 
+def test_fixed_scale_hyperviscosity_warns_where_dt_is_too_small_to_hold_the_lattice_mode():
+    """hyperviscosity_time: its damping a step shrinks with dt while the HS source's lattice mode grows a
+    fixed 0.4 % a step (model/fixed_hyperviscosity.py); below twice that the start warns, not with the
+    adjoint source (no growing mode) nor at the scene's own dt."""
+    fixed = {"D": 0.02, "hyperviscosity_time": 0.03}
+    for over, warned in (({"dt": 1e-4}, True), ({"dt": 1e-4, "source": "adjoint"}, False), ({}, False)):
+        sim = tm.Simulation(tm.load_scene(DAM, {**fixed, **over}), arch="cpu")
+        warns, errors = guards.start_check(sim)
+        assert not errors
+        assert any("lattice-scale mode" in w for w in warns) == warned, (over, warns)
+
+
 # ------------------------------------------------------------------ NaN / inf, through the command line
 
 NAN_SCENE = """

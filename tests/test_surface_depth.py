@@ -48,3 +48,31 @@ def test_a_flat_top_takes_the_pressure_half_a_row_down():
     top = (k == tm.FLUID) & (s == 1) & (x[:, 1] > x[k == tm.FLUID, 1].max() - 0.1 * sim.D)
     assert top.sum() > 10  # the whole top row, the particles at the walls too
     np.testing.assert_allclose(ps[top], 1000 * 9.81 * 0.5 * float(scene.lattice_step()[1]), rtol=1e-6)
+
+
+def test_extrapolated_surface_pressure_keeps_still_water_still_and_pushes_a_face():
+    """surface_pressure=extrapolated (core/model/surface_extrapolation.py): on a flat top at rest it is
+    the hydrostatic value half a row down, so the still tank stays an exact equilibrium; on the vertical
+    face of a collapsing column it carries the push the face's slope gives (0 with the hydrostatic value)."""
+    opts = {"surface_depth": 0.5, "surface_pressure": "extrapolated", "surface_gradient": "corrected"}
+    scene = tm.load_scene("slosh", {"X0": 0, "D": 0.02, **opts})
+    sim = tm.Simulation(scene)
+    sim.step(100)
+    u = sim.velocities()[sim.kinds() == tm.FLUID]
+    assert np.sqrt((u * u).sum(1).mean()) < 1e-9
+    x, k, s = sim.positions(), sim.kinds(), sim.free_surface()
+    ps = sim._sel(sim.model.surface_pressure.psurf.to_numpy(), None)
+    top = (k == tm.FLUID) & (s == 1) & (x[:, 1] > x[k == tm.FLUID, 1].max() - 0.1 * sim.D)
+    np.testing.assert_allclose(ps[top], 1000 * 9.81 * 0.5 * float(scene.lattice_step()[1]), rtol=1e-6)
+    column = {"D": 0.01, "dt": 0.001, "L": 0.146, "tank_width": 0.6}
+    face_ps = []
+    for pressure in ("hydrostatic", "extrapolated"):
+        over = dict(opts, surface_pressure=pressure)
+        sim = tm.Simulation(tm.load_scene("dam_break", {**column, **over}))
+        sim.step(10)
+        x, k, s = sim.positions(), sim.kinds(), sim.free_surface()
+        ps = sim._sel(sim.model.surface_pressure.psurf.to_numpy(), None)
+        fl = k == tm.FLUID
+        face = fl & (s == 1) & (x[:, 0] > x[fl, 0].max() - sim.D) & (x[:, 1] > 0.05) & (x[:, 1] < 0.2)
+        face_ps.append(ps[face].mean() / (1000 * 9.81 * sim.D))
+    assert face_ps[0] < 0.02 < 0.05 < face_ps[1]

@@ -59,6 +59,7 @@ class ModelOptions(OptionGroup):
     rho: float = 1000.0  # density [kg/m^3]
     g: float = 9.81  # gravity [m/s^2], along -y
     beta: float = 0.97  # free surface where n* < beta n0
+    beta_wall: float = 0.0  # wall particles count as dry (above the water) where n* < beta_wall n0 (0: beta)
     source: str = "hs"  # PPE source (model/source.py): hs (Khayyer & Gotoh 2009), ecs (+ their 2011
     # error-compensating terms), density (gamma (n* - n0)/n0, MPS-Basic's) or adjoint (hs with the rate as the
     # divergence of the gradient's kernel: the projection never amplifies; model/adjoint_source.py)
@@ -78,6 +79,8 @@ class ModelOptions(OptionGroup):
     clamp_negative: bool = True  # negative pressures set to 0 after the solve
     surface_depth: float = 0.0  # Dirichlet value on free-surface fluid: the hydrostatic pressure at the depth of
     # surface_depth rows of the initial lattice below the real surface (model/free_surface.py; 0: P = 0)
+    surface_pressure: str = "hydrostatic"  # ... that value: hydrostatic (rho g delta on tops facing up) or
+    # extrapolated (delta times the last pressure's slope along the normal; model/surface_extrapolation.py)
     hyperviscosity: float = 0.005  # c4 of a -nu4 lap(lap u) term in the explicit step, nu4 = c4 D^4/dt (0: off;
     # model/viscosity.py): damps lattice-scale modes only
     hyperviscosity_walls: str = "neumann"  # ... its Laplacians over fluid and wall neighbours (dirichlet) or
@@ -103,6 +106,7 @@ class ModelOptions(OptionGroup):
         "gradient": ("stabilized", "plain"),
         "surface_gradient": ("mps", "corrected", "tangential"),
         "hyperviscosity_walls": ("dirichlet", "neumann"),
+        "surface_pressure": ("hydrostatic", "extrapolated"),
         "tank_motion": ("frame", "walls"),
     }
 
@@ -118,6 +122,8 @@ class ModelOptions(OptionGroup):
             raise SceneError(f"re_over_D={self.re_over_D}: the influence radius must exceed D (use e.g. 2.1)")
         if not 0 < self.beta <= 1:
             raise SceneError(f"beta={self.beta}: use 0 < beta <= 1 (default 0.97)")
+        if not 0 <= self.beta_wall <= 1:
+            raise SceneError(f"beta_wall={self.beta_wall}: use 0 < beta_wall <= 1, or 0 (the same as beta)")
         if not 0 < self.ds_distance < 1.5:
             raise SceneError(f"ds_distance={self.ds_distance}: use 0 < ds_distance < 1.5 (in D; default 0.9)")
         if not 0 <= self.ds_restore <= 1:
@@ -141,6 +147,10 @@ class ModelOptions(OptionGroup):
         if self.volume_relaxation < 0:
             raise SceneError(
                 f"volume_relaxation={self.volume_relaxation}: give a time constant in seconds > 0, or 0 (off)"
+            )
+        if self.surface_pressure == "extrapolated" and not self.surface_depth > 0:
+            raise SceneError(
+                "surface_pressure=extrapolated: give the depth it extrapolates over, e.g. --set surface_depth=0.5"
             )
         if self.hs_gamma < 0:
             raise SceneError(f"hs_gamma={self.hs_gamma}: must be >= 0")

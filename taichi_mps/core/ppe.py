@@ -36,7 +36,9 @@ class PressureEquation:
             if self.carries_pressure(i):
                 s = self.number_density_at(i, True)
             self.nd[i] = s
-            self.surface[i] = 1 if self.carries_pressure(i) and s < self.beta * self.n0 else 0
+            # fluid: the free surface (Dirichlet); a wall particle: dry, above the water (its own threshold)
+            beta = ti.select(self.kind[i] == FLUID, ti.static(self.beta), ti.static(self.beta_wall))
+            self.surface[i] = 1 if self.carries_pressure(i) and s < beta * self.n0 else 0
         self.model.surface_pressure.prepare()  # P_s on the surface fluid
         self.model.source.prepare()  # per-case sums a source needs (model/volume_source.py)
         self.model.split.to_unknown()  # pres holds the total P between steps: the warm start of the unknown

@@ -109,6 +109,7 @@ class Simulation(MPSOperators, PressureEquation, MemoryOrder):
         self.gravity = [0.0] * self.dim
         self.gravity[1] = -float(p.g)
         self.beta, self.alpha = float(p.beta), float(p.alpha)
+        self.beta_wall = float(p.beta_wall) if float(p.beta_wall) > 0 else self.beta  # 0: beta
         self.reorder_interval = int(p.reorder_interval)
         self._build_particles()
         self._allocate()

@@ -31,6 +31,7 @@ import numpy as np
 import taichi as ti
 
 from ..backend import not_finite  # noqa: F401 - re-exported for the guard scan
+from ..core.model.fixed_hyperviscosity import damping_margin
 from ..core.options import GUARD_DEFAULTS
 from ..core.particles import FLUID
 from ..core.weight import weight_np
@@ -126,6 +127,15 @@ def start_check(sim):
             f"height) is above {_opt(p, 'courant_warn'):g}: dt <= "
             f"{_opt(p, 'courant_warn') * sim.D / u_est:.3g} s keeps it below"
         )
+    c4, k = float(p.hyperviscosity), float(p.hyperviscosity_time)
+    if c4 > 0 and k > 0 and float(p.g) > 0 and p.source != "adjoint" and p.source != "density":
+        margin = damping_margin(c4, k, sim.dt, sim.D, float(p.g))
+        if margin < 2:
+            warnings.append(
+                f"hyperviscosity_time={k:g} at dt={sim.dt:g}: the hyperviscosity damps the lattice-scale mode "
+                f"only {margin:.2g}x as fast as the {p.source} source lets it grow (2x wanted), so still water "
+                f"may not stay still: use source=adjoint, a smaller hyperviscosity_time, or a larger dt"
+            )
     return warnings, errors
 
 

@@ -9,7 +9,7 @@ call the parts and never ask which variant they have: a part is a ``ti.data_orie
 | viscosity | viscosity.py, fixed_hyperviscosity.py | ``Viscosity``, ``Hyperviscosity`` (``hyperviscosity`` > 0), ``FixedScaleHyperviscosity`` (and ``hyperviscosity_time`` > 0) |
 | collision | collision.py | ``Collision``, ``NoCollision`` (``collision``) |
 | PPE source | source.py, adjoint_source.py, volume_source.py | ``HSSource``, ``ECSSource``, ``DensitySource``, ``AdjointSource`` (``source``); ``VolumeConserving`` around it (``volume_relaxation`` > 0) |
-| free-surface pressure | free_surface.py | ``ZeroSurfacePressure``, ``SurfaceDepth`` (``surface_depth`` > 0) |
+| free-surface pressure | free_surface.py, surface_extrapolation.py | ``ZeroSurfacePressure``, ``SurfaceDepth`` (``surface_depth`` > 0), ``ExtrapolatedSurfacePressure`` (``surface_pressure=extrapolated``) |
 | what the PPE solves for | hydrostatic.py | ``PressureSplit``, ``TotalPressure`` (``pressure_split``) |
 | pressure gradient | pressure_gradient.py, surface_gradient.py | ``StabilizedGradient``, ``PlainGradient`` (``gradient``); ``SurfaceCorrectedGradient`` around it (``surface_gradient=corrected``, ``tangential``) |
 | stabilisations | dynamic_stabilization.py, shifting.py | ``DynamicStabilization`` (``ds``), ``Shifting`` (``shifting`` > 0) |
@@ -31,6 +31,7 @@ from .moving_walls import MovingWalls
 from .pressure_gradient import GRADIENTS
 from .shifting import Shifting
 from .source import SOURCES as _SOURCES
+from .surface_extrapolation import ExtrapolatedSurfacePressure
 from .surface_gradient import SurfaceCorrectedGradient
 from .tank_frame import TankFrameForce
 from .viscosity import Hyperviscosity, Viscosity
@@ -83,7 +84,9 @@ def choose(sim, p):
     gradient = GRADIENTS[p.gradient](sim, surface_plain=split_on and bool(p.split_surface_plain))
     if p.surface_gradient != "mps":
         gradient = SurfaceCorrectedGradient(sim, gradient, tangential=p.surface_gradient == "tangential")
-    surface = SurfaceDepth(sim, p) if float(p.surface_depth) > 0 else ZeroSurfacePressure(sim)
+    surface = ZeroSurfacePressure(sim)
+    if float(p.surface_depth) > 0:
+        surface = (ExtrapolatedSurfacePressure if p.surface_pressure == "extrapolated" else SurfaceDepth)(sim, p)
     split = PressureSplit(sim, gradient, p, level=surface.delta) if split_on else TotalPressure(sim, gradient, p)
     source = SOURCES[p.source](sim, p)
     if float(p.volume_relaxation) > 0:

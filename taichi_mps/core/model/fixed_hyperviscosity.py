@@ -16,6 +16,17 @@ import taichi as ti
 
 from .viscosity import Hyperviscosity
 
+#: the damping a step of the lattice-scale mode over c4 dt / (k sqrt(D/g)), and that mode's growth a
+#: step under the HS and ECS sources (the projection's symbol, docs/validation.md §7: "item 5")
+MODE_DAMPING = 13.7
+MODE_GROWTH = 0.004
+
+
+def damping_margin(c4, k, dt, D, g):
+    """The mode's damping a step over its growth under the HS source (< 1: the still tank's lattice
+    mode grows; source=adjoint has no growing mode)."""
+    return MODE_DAMPING * c4 * dt / (k * math.sqrt(D / g)) / MODE_GROWTH
+
 
 @ti.data_oriented
 class FixedScaleHyperviscosity(Hyperviscosity):

@@ -13,6 +13,7 @@ from .items import (
     item_front,
     item_front3d,
     item_hydrostatic,
+    item_impulsive,
     item_sloshing,
     item_snapshots,
 )
@@ -23,7 +24,7 @@ from .runs import SETTINGS
 def main(argv=None):
     ap = argparse.ArgumentParser(
         prog="python -m taichi_mps.validate",
-        description="Validation figures and tables (dam break, convergence, hydrostatics, sloshing, experiments).",
+        description="Validation figures and tables (dam break, convergence, hydrostatics, sloshing, experiments, the first instant).",
     )
     ap.add_argument("--out-dir", default=os.path.join("out", "validation"), help="output folder")
     ap.add_argument("--quick", action="store_true", help="coarse resolutions (tests, development)")
@@ -70,6 +71,7 @@ def main(argv=None):
         convergence=item_convergence,
         hydrostatic=item_hydrostatic,
         experiments=item_experiments,
+        impulsive=item_impulsive,
     )
     command = "python -m taichi_mps.validate " + " ".join(argv if argv is not None else sys.argv[1:])
     for item in items:

@@ -16,6 +16,7 @@ from ..sweep import run_calls
 from ..sweep.cases import Case, format_value
 from ..sweep.cli import main as sweep_main
 from . import experiments as ex
+from . import impulsive_start
 from .metrics import (
     OFF_RESONANCE,
     REFERENCES,
@@ -572,4 +573,34 @@ def item_experiments(rep, cfg, arch, precision, log):
     return runs
 
 
-ITEMS = ("front", "front3d", "snapshots", "convergence", "hydrostatic", "sloshing", "experiments")
+def item_impulsive(rep, cfg, arch, precision, log):
+    """The column's acceleration at t = 0+ against potential flow (:mod:`impulsive_start`) at two D,
+    for the default model and the model before issue 29: how much of the pressure's slope the
+    free-surface particles feel."""
+    lines = [
+        "### The column's first instant (acceleration at t = 0+ against potential flow)",
+        "",
+        "The dam-break column (a = 0.146 m, 2a high): each fluid particle's acceleration over t√(g/a) ∈ "
+        f"[{impulsive_start.PROBE_TAU[0]:g}, {impulsive_start.PROBE_TAU[1]:g}] (the velocity's change over the window) "
+        "against the exact field (impulsive_start.py). Ratios to the exact: the top row's a_y and the face "
+        "column's a_x; RMS of |a − exact|/g over all fluid and over the interior (2 D inside both surfaces).",
+        "",
+        "| model | D [m] | top row a_y/g (exact) | ratio | face a_x/g (exact) | ratio | RMS | interior |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for model, numerics in EXPERIMENT_MODELS.items():
+        for D in (cfg["impulsive_D"], cfg["impulsive_D_fine"]):
+            r = impulsive_start.run(numerics, D, arch=arch, precision=precision)
+            case = f"{model} D={D:g}"
+            for key in ("top_ratio", "face_ratio", "corner_ay", "rms", "rms_interior"):
+                rep.add("impulsive", case, key, r[key])
+            lines.append(
+                f"| {model} | {D:g} | {r['top_ay']:+.3f} ({r['top_ay_exact']:+.3f}) | {r['top_ratio']:.2f} | "
+                f"{r['face_ax']:+.3f} ({r['face_ax_exact']:+.3f}) | {r['face_ratio']:.2f} | {r['rms']:.3f} | "
+                f"{r['rms_interior']:.3f} |"
+            )
+            log(f"impulsive {model} D={D:g}: top {r['top_ratio']:.2f}, face {r['face_ratio']:.2f}, rms {r['rms']:.3f}")
+    rep.section("\n".join(lines))
+
+
+ITEMS = ("front", "front3d", "snapshots", "convergence", "hydrostatic", "sloshing", "experiments", "impulsive")

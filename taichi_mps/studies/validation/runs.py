@@ -46,6 +46,9 @@ SETTINGS = {
         exp_mm_D=0.008,
         exp_mm_D_fine=0.004,
         exp_mm_end_tau=7.6,
+        # the column's acceleration at t = 0+ against potential flow, at two D (impulsive_start.py)
+        impulsive_D=0.008,
+        impulsive_D_fine=0.004,
     ),
     "quick": dict(
         front_D=0.02,
@@ -73,6 +76,8 @@ SETTINGS = {
         exp_mm_D=0.032,
         exp_mm_D_fine=0.016,
         exp_mm_end_tau=7.6,
+        impulsive_D=0.02,
+        impulsive_D_fine=0.01,
     ),
 }
 
