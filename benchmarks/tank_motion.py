@@ -83,12 +83,12 @@ def against_theory(D, tank_motion, end_time):
     return rows
 
 
-def spin_scene(D, tank_motion, end_time):
+def spin_scene(D, tank_motion, end_time, options=None):
     import taichi_mps as tm
     from taichi_mps.core.forcing import Spin
 
     p = tm.resolve_parameters({"D": D, "dt": 0.1 * D, "nu": 1e-6, "end_time": end_time, "g": 0.0},
-                              {"tank_motion": tank_motion})  # fmt: skip
+                              {"tank_motion": tank_motion, **(options or {})})  # fmt: skip
     s = tm.Scene("spin", p)
     a = 0.5 * SPIN_L
     s.add_wall_polygon([(-a, -a), (a, -a), (a, a), (-a, a)])  # counter-clockwise: the water inside
@@ -97,10 +97,10 @@ def spin_scene(D, tank_motion, end_time):
     return s.validate()
 
 
-def rigid_rotation(D, tank_motion, end_time):
+def rigid_rotation(D, tank_motion, end_time, options=None):
     import taichi_mps as tm
 
-    scene = spin_scene(D, tank_motion, end_time)
+    scene = spin_scene(D, tank_motion, end_time, options)
     sim = tm.Simulation(scene, arch="cpu", precision="f64")
     k = sim.kinds()
     fluid = k == tm.FLUID

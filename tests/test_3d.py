@@ -121,7 +121,7 @@ def test_operators_3d_against_analytic_fields():
 def test_stabilized_gradient_3d_linear_field():
     """The stabilised form (P̂_i = min of P over the neighbourhood) is exact too on a full
     neighbourhood, since Σ r w / r² = 0 there; at the block's edge it differs from the plain form."""
-    sim = _block_sim(gradient="stabilized", clamp_negative=False)
+    sim = _block_sim(gradient="stabilized", clamp_negative=False, surface_gradient="mps")  # the MPS form at the edge
     x = sim.positions()
     a = np.array([-800.0, 2500.0, 1500.0])
     P = 5000.0 + x @ a

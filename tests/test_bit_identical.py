@@ -5,7 +5,10 @@ The hashes were taken before the redesign of issue 30 (walls_dirichlet is that r
 again when the default became hyperviscosity_walls=neumann (issue 29), and when the split's dry
 corner walls (no fluid within r_e) began to read P = 0 (issue 29: the pressures of those particles and,
 through the solver's warm start, the rest at its tolerance changed; model_before and slosh_pair have no
-such corner and kept theirs). A change to the physics
+such corner and kept theirs), and when the default became surface_gradient=corrected with
+hyperviscosity_time=0.03 (issue 29: dam_break, slosh_pair and dam_break_3d recomputed; the runs of the
+models before now name those two options, and the former default's dam break kept its hash as
+default_2026_12_21). A change to the physics
 changes them on purpose: recompute them with ``python tests/test_bit_identical.py`` and say so in the
 commit."""
 
@@ -18,6 +21,8 @@ import pytest
 import taichi_mps as tm
 
 L = 0.146
+#: the surface gradient and the hyperviscosity's time scale of the defaults before 2026-12-22
+MPS_SURFACE = {"surface_gradient": "mps", "hyperviscosity_time": 0.0}
 RUNS = {
     "dam_break": ([("dam_break", {"D": 0.02})], 40),
     "slosh_pair": ([("slosh", {"D": 0.03, "omega_ratio": r}) for r in (0.9, 1.1)], 40),
@@ -33,23 +38,27 @@ RUNS = {
                     "source": "density",
                     "hyperviscosity": 0,
                     "split_surface_plain": False,
+                    "surface_gradient": "mps",
                 },
             )
         ],
         40,
     ),
-    "surface_depth": ([("dam_break", {"D": 0.02, "surface_depth": 0.5})], 40),
+    "surface_depth": ([("dam_break", {"D": 0.02, "surface_depth": 0.5, **MPS_SURFACE})], 40),
     # the default before hyperviscosity_walls=neumann (issue 29)
-    "walls_dirichlet": ([("dam_break", {"D": 0.02, "hyperviscosity_walls": "dirichlet"})], 40),
+    "walls_dirichlet": ([("dam_break", {"D": 0.02, "hyperviscosity_walls": "dirichlet", **MPS_SURFACE})], 40),
+    # the default before the corrected surface gradient and the fixed-scale hyperviscosity (issue 29)
+    "default_2026_12_21": ([("dam_break", {"D": 0.02, **MPS_SURFACE})], 40),
 }
 
 EXPECTED = {
-    "dam_break": "13d392ee17ef291c33a5ff505f5d6118d7349f844bbf928d1b88d3c5dd4de431",
-    "dam_break_3d": "86cb2b1ba33178686942028875b7e36b77cb48e56ad512bb05e6d8d5207ea117",
+    "dam_break": "91168ba0856f2c74ae4e23abcba2b767e23a838244d13fd0ffb160cd1686f3fc",
+    "dam_break_3d": "d4250ccd66bc3910d40b121fe5cd950fe68337cb3a65bc7aa0a74de83c42273d",
     "model_before": "f79eaabed15488a26030f1876aa541611203ff24fa5e18f8483519ee66fdee6b",
     "surface_depth": "55ef51a207f9f6d0b03ba88aba3921c77c9a2abe9b6cbc3ffc33c58b55e9a9cc",
     "walls_dirichlet": "73324c0b161b1d12e1872d5269cbcab715f76e0b9e2faea2aae11e53d642a3ac",
-    "slosh_pair": "5b976ceefb0246c233295cb34229a5b5f0fa8a65219c0d9cec3e95424e787597",
+    "slosh_pair": "f51ea6719694d04fa1792603756165ca1232374158baea81d5d2e3a676925661",
+    "default_2026_12_21": "13d392ee17ef291c33a5ff505f5d6118d7349f844bbf928d1b88d3c5dd4de431",
 }
 
 

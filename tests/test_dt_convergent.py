@@ -79,7 +79,7 @@ def test_fixed_scale_hyperviscosity_does_not_grow_as_dt_shrinks():
     nu4 = c4 * D**4 / (k * math.sqrt(D / 9.81))
     for dt in (1e-3, 5e-4):
         np.testing.assert_allclose(quartic_acceleration(dt, {"hyperviscosity_time": k}), -24 * nu4 / D**3, rtol=1e-6)
-    on_dt = [quartic_acceleration(dt, {}).mean() for dt in (1e-3, 5e-4)]
+    on_dt = [quartic_acceleration(dt, {"hyperviscosity_time": 0}).mean() for dt in (1e-3, 5e-4)]
     assert on_dt[1] == pytest.approx(2 * on_dt[0], rel=1e-6)  # ν₄ = c₄ D⁴/Δt: twice the term at Δt/2
 
 

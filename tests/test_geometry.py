@@ -255,7 +255,8 @@ def test_still_water_beside_an_obstacle_and_in_a_sloped_tank():
     # the hyperviscosity's former wall mode: with the unsplit PPE the neumann mode (the default) lets the
     # start-up transient beside the obstacle's corners grow (pressure error 0.055 against the box's 0.025
     # over these 0.2 s); this check is of the walls' number density, which the dirichlet mode shows alone
-    (box_drift, box_err), *others = _still(_tanks(pressure_split=False, hyperviscosity_walls="dirichlet"))
+    former = dict(hyperviscosity_walls="dirichlet", surface_gradient="mps", hyperviscosity_time=0.0)
+    (box_drift, box_err), *others = _still(_tanks(pressure_split=False, **former))
     for name, (drift, err) in zip(("obstacle", "slope"), others):
         assert drift < max(DRIFT_MAX_D, 1.25 * box_drift), f"{name}: drift {drift:.3f} D (box tank {box_drift:.3f})"
         assert err < box_err + 0.01, f"{name}: pressure error {err:.4f} (box tank {box_err:.4f})"

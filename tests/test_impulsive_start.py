@@ -42,14 +42,15 @@ def test_a_model_that_holds_water_still_reads_near_zero_error():
     assert s["rms"] < 1e-12
 
 
-def test_the_plain_surface_gradient_feels_half_the_slope_the_corrected_one_all(tmp_path):
-    """The default's top row falls at about half the exact acceleration (its free-surface particles
-    feel ~55 % of the pressure's slope); the corrected surface gradient reads the whole of it."""
-    default = impulsive_start.run({}, 0.02)
-    corrected = impulsive_start.run({"surface_gradient": "corrected", "beta": 0.95}, 0.02)
-    assert 0.45 < default["top_ratio"] < 0.7
+def test_the_mps_surface_gradient_feels_half_the_slope_the_corrected_one_all(tmp_path):
+    """With the MPS gradient on free-surface particles (the default before 2026-12-22) the top row falls
+    at about half the exact acceleration (~58 % of the pressure's slope); the default's corrected surface
+    gradient reads the whole of it."""
+    mps = impulsive_start.run({"surface_gradient": "mps"}, 0.02)
+    corrected = impulsive_start.run({}, 0.02)
+    assert 0.45 < mps["top_ratio"] < 0.7
     assert abs(corrected["top_ratio"] - 1) < 0.1
-    assert corrected["rms_interior"] < default["rms_interior"]
+    assert corrected["rms"] < mps["rms"]
 
 
 def test_validate_item_runs(tmp_path):

@@ -33,13 +33,14 @@ def test_the_options_choose_the_parts():
     names = {k: type(v).__name__ for k, v in vars(m).items() if k != "stabilizations"}
     assert names == {
         "body_force": "BodyForce",
-        "viscosity": "Hyperviscosity",
+        "viscosity": "FixedScaleHyperviscosity",
         "collision": "Collision",
         "source": "HSSource",
         "surface_pressure": "ZeroSurfacePressure",
         "split": "PressureSplit",
-        "pressure_gradient": "StabilizedGradient",
+        "pressure_gradient": "SurfaceCorrectedGradient",
     }
+    assert type(m.pressure_gradient.inner).__name__ == "StabilizedGradient"
     assert m.pressure_gradient.surface_plain and m.body_force.scale == 0.0 and m.stabilizations == []
     p = tm.resolve_parameters(
         {"D": 0.02, "dt": 1e-3, "end_time": 1, "nu": 1e-6},
@@ -122,7 +123,8 @@ def test_split_correction_is_the_gradient_of_p_prime_over_the_wet_neighbours(gra
     """PressureSplit's u' of the fluid away from spray: −(Δt/ρ)⟨∇p'⟩ over the neighbours that are not
     dry walls, P̂ the wet neighbourhood minimum (stabilized) or p'_i (plain, and on the surface with
     split_surface_plain); from numpy over the neighbour lists."""
-    sim = dam_break({"gradient": gradient, "split_surface_plain": surface_plain, "clamp_negative": False})
+    over = {"gradient": gradient, "split_surface_plain": surface_plain, "clamp_negative": False}
+    sim = dam_break({**over, "surface_gradient": "mps"})  # the MPS gradient on the surface too
     sim.step(40)
     sim.assemble_pressure_system()
     kind, surface = sim.kind.to_numpy(), sim.surface.to_numpy()

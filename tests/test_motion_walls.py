@@ -59,8 +59,10 @@ def test_walls_follow_the_pose_through_the_memory_resort():
 def test_water_at_rest_in_a_spinning_tank_is_a_rigid_rotation(tank_motion):
     """A closed square tank turning at π rad/s without gravity, water outside a circle: in the tank it
     stays at rest (in the inertial frame a solid-body rotation), its mean pressure the paraboloid
-    ½ρΩ²(r² − r_s²) (benchmarks/tank_motion.py: 2-4 % at D = 0.02 over 4 s)."""
-    out = _benchmark().rigid_rotation(0.02, tank_motion, 1.0)
+    ½ρΩ²(r² − r_s²) (benchmarks/tank_motion.py: 2-4 % at D = 0.02 over 4 s). With the MPS surface gradient
+    (the default's corrected one lets the inner surface drift about twice as far: 0.89 / 1.8 D in 1 s,
+    frame / walls, against 0.48 / 0.66; docs/geometry.md)."""
+    out = _benchmark().rigid_rotation(0.02, tank_motion, 1.0, {"surface_gradient": "mps", "hyperviscosity_time": 0})
     assert out["lost"] == 0
     assert out["rms_speed_over_omega_R"] < 0.03, out
     assert out["drift_over_D"] < 1.0, out

@@ -110,7 +110,7 @@ def test_correction_with_stored_weights_equals_the_gradient_model(scene_path, gr
     """The correction reuses the pair weights stored by assemble(); on a disordered flow (walls,
     dummies, free surface) its velocity change equals −(Δt/ρ) times the gradient model evaluated
     from the positions (apply_gradient), bit for bit; and it refuses to run on stale weights."""
-    unsplit = {"pressure_split": False, "source": "density", "hyperviscosity": 0.0}  # the correction's own gradient
+    unsplit = {"pressure_split": False, "source": "density", "hyperviscosity": 0.0, "surface_gradient": "mps"}
     sim = tm.Simulation(
         tm.load_scene(scene_path("dam_break.py"), {"D": 0.02, "end_time": 1.0, "gradient": gradient, **unsplit})
     )

@@ -46,19 +46,20 @@ def test_fit_recovers_a_damped_sine_in_noise():
 
 
 def test_free_oscillation_at_D_002_against_linear_theory():
-    """D = 0.02 m (18 × 30 particles), 3 periods: the default model's mode sits 1.5 % below ω₁ there
-    (1 % at 0.01 m, docs/sloshing.md); the start gives the wall the amplitude it was asked for; the
-    correction of the surface particles' gradient raises the frequency above ω₁, its tangential part
-    alone about half-way."""
+    """D = 0.02 m (18 × 30 particles), 3 periods: with the MPS gradient on the surface (the default before
+    2026-12-22) the mode sits 1.5 % below ω₁ there (1 % at 0.01 m, docs/sloshing.md); the start gives the
+    wall the amplitude it was asked for; the default's corrected surface gradient raises the frequency
+    above ω₁ (+2 % here, +0.6 % at 0.01 m) and damps it by about 1 % a radian, its tangential part alone
+    about half-way."""
     over = {"D": 0.02, "dt": 0.002}
-    r = free_oscillation(over, periods=3)
+    r = free_oscillation({**over, "surface_gradient": "mps", "hyperviscosity_time": 0}, periods=3)
     assert r["lost"] == 0 and r["rms_residual"] < 0.1
     assert r["omega1"] == pytest.approx(omega1(9.81, 0.6, r["fluid"] * 4e-4 / 0.6), rel=1e-12)
     assert 0.975 < r["omega_ratio"] < 0.995
     assert r["amplitude"] == pytest.approx(0.005, rel=0.1)
     assert abs(r["decay_ratio"]) < 0.02  # hardly damped
-    c = free_oscillation({**over, "surface_gradient": "corrected"}, periods=3)
-    assert c["omega_ratio"] > r["omega_ratio"] + 0.02
+    c = free_oscillation(over, periods=3)
+    assert c["omega_ratio"] > r["omega_ratio"] + 0.02 and 0.005 < c["decay_ratio"] < 0.03
     tg = free_oscillation({**over, "surface_gradient": "tangential"}, periods=3)  # about half-way to ω₁
     assert r["omega_ratio"] + 0.004 < tg["omega_ratio"] < 1.0
 

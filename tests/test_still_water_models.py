@@ -26,7 +26,13 @@ STILL = os.path.join(ROOT, "scenes", "still_tank.py")
 STILL_MODEL = {"pressure_split": True, "source": "hs", "split_surface_plain": True, "hyperviscosity": 0.005}
 assert all(tm.NUMERICS[k] == v for k, v in STILL_MODEL.items())  # the defaults
 #: the model before (MPS-Basic's: density source, the total pressure, no hyperviscosity)
-UNSPLIT_MODEL = {"pressure_split": False, "source": "density", "split_surface_plain": False, "hyperviscosity": 0.0}
+UNSPLIT_MODEL = {
+    "pressure_split": False,
+    "source": "density",
+    "split_surface_plain": False,
+    "hyperviscosity": 0.0,
+    "surface_gradient": "mps",
+}
 
 
 def lattice_sim(n=15, D=0.01, weight="standard", lattice="hex", extra=None):

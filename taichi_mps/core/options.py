@@ -73,9 +73,9 @@ class ModelOptions(OptionGroup):
     split_min_density: float = 0.5  # ... fluid particles with n* below this x n0 (drops, spray) keep the unsplit model
     split_surface_plain: bool = True  # ... free-surface particles take the plain gradient of p'
     gradient: str = "stabilized"  # stabilized (P_hat = neighbourhood min of P) or plain (P_hat = P_i)
-    surface_gradient: str = "mps"  # free-surface particles' pressure gradient: mps (as inside) or corrected
-    # (the corrective matrix of their half neighbourhood, Khayyer & Gotoh 2011) or tangential (its component
-    # along the surface alone; model/surface_gradient.py)
+    surface_gradient: str = "corrected"  # free-surface particles' pressure gradient: corrected (the corrective
+    # matrix of their half neighbourhood, Khayyer & Gotoh 2011), mps (as inside: they feel ~58 % of the slope) or
+    # tangential (the correction's component along the surface alone; model/surface_gradient.py)
     clamp_negative: bool = True  # negative pressures set to 0 after the solve
     surface_depth: float = 0.0  # Dirichlet value on free-surface fluid: the hydrostatic pressure at the depth of
     # surface_depth rows of the initial lattice below the real surface (model/free_surface.py; 0: P = 0)
@@ -85,7 +85,7 @@ class ModelOptions(OptionGroup):
     # model/viscosity.py): damps lattice-scale modes only
     hyperviscosity_walls: str = "neumann"  # ... its Laplacians over fluid and wall neighbours (dirichlet) or
     # over fluid neighbours alone (neumann: blind to the wall's shear)
-    hyperviscosity_time: float = 0.0  # ... on a fixed time scale: nu4 = c4 D^4 / (k sqrt(D/g)), k this value,
+    hyperviscosity_time: float = 0.03  # ... on a fixed time scale: nu4 = c4 D^4 / (k sqrt(D/g)), k this value,
     # so that it does not grow as dt shrinks (0: nu4 = c4 D^4/dt; model/fixed_hyperviscosity.py)
     collision: bool = True  # particle-collision correction (MPS-Basic; model/collision.py)
     collision_distance: float = 0.75  # ... for pairs closer than this fraction of D (MPS-Basic: 0.5, made for

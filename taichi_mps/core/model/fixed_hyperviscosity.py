@@ -6,8 +6,8 @@ instead of c₄ D⁴/Δt (viscosity.py). With Δt in the denominator ν₄ doubl
 time step dissipates more; here ν₄ is a property of the resolution D alone, and the run converges in
 Δt. Its damping a step, 13.7 c₄ Δt/(k √(D/g)) on the lattice-scale mode, then shrinks with Δt while
 that mode's growth is a fixed factor a step (docs/hydrostatics.md): halving Δt halves the margin.
-Explicit stability, 13.9 c₄ Δt/(k √(D/g)) < 2, is checked with the options (core/options.py); with
-g = 0 the time scale is infinite and ν₄ = 0.
+Explicit stability, 13.9 c₄ Δt/(k √(D/g)) < 2, is checked with the options (core/options.py). With
+g = 0 there is no such scale: ν₄ = c₄D⁴/Δt as in viscosity.py, so a weightless case keeps its damping.
 """
 
 import math
@@ -34,4 +34,5 @@ class FixedScaleHyperviscosity(Hyperviscosity):
         super().__init__(sim, p)
         c4, k = float(p.hyperviscosity), float(p.hyperviscosity_time)
         g = float(p.g)
-        self.nu4 = c4 * sim.D**4 * math.sqrt(g / sim.D) / k if g > 0 else 0.0
+        if g > 0:
+            self.nu4 = c4 * sim.D**4 * math.sqrt(g / sim.D) / k

@@ -56,7 +56,9 @@ MARTIN_MOYCE_D = (0.008, 0.004)
 #: time step over spacing in both cases [s/m] (the issue's D = 0.005 m, dt = 0.0005 s)
 EXPERIMENT_DT_OVER_D = 0.1
 #: the model before issue 29, the one the default is put beside
-MODEL_BEFORE = dict(pressure_split=False, source="density", hyperviscosity=0, split_surface_plain=False)
+MODEL_BEFORE = dict(
+    pressure_split=False, source="density", hyperviscosity=0, split_surface_plain=False, surface_gradient="mps"
+)
 
 
 class Table(NamedTuple):
