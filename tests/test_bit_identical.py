@@ -52,8 +52,8 @@ RUNS = {
 }
 
 EXPECTED = {
-    "dam_break": "91168ba0856f2c74ae4e23abcba2b767e23a838244d13fd0ffb160cd1686f3fc",
-    "dam_break_3d": "d4250ccd66bc3910d40b121fe5cd950fe68337cb3a65bc7aa0a74de83c42273d",
+    "dam_break": "8b5e8590f3aafa24856e65c607cb76a296a14a25586342da30812d1f50d57e23",
+    "dam_break_3d": "2b62aaffb5c6c3da100f4d8f599a7a0427a1cc2fdfe0c42e1fb39b56e7674f17",
     "model_before": "f79eaabed15488a26030f1876aa541611203ff24fa5e18f8483519ee66fdee6b",
     "surface_depth": "55ef51a207f9f6d0b03ba88aba3921c77c9a2abe9b6cbc3ffc33c58b55e9a9cc",
     "walls_dirichlet": "73324c0b161b1d12e1872d5269cbcab715f76e0b9e2faea2aae11e53d642a3ac",

@@ -9,7 +9,8 @@ linear field only in a full neighbourhood (C = I); a surface particle has about 
 so it feels about n/n⁰ ≈ 0.55 of the pressure's slope along the surface — the top row rides on the
 wave as a mass the slope does not push, and the sloshing tank's own frequency came out 1 % (D = 0.01 m)
 to 1.6 % (0.02 m) low (docs/sloshing.md, "Sloshing frequency and volume"). Where C is near singular
-(det C < 0.05: a particle with neighbours on one line) the plain gradient is kept.
+(det C < 0.05: a particle with neighbours on one line) the plain gradient is kept, and where it is
+lopsided (a splash, a jet's tip: det C / (tr C/d)^(d−1) below 0.3) the correction fades out by 0.1.
 
 ``tangential``: only the component along the surface is corrected, (I − n̂n̂ᵀ) C⁻¹⟨∇P⟩ + n̂n̂ᵀ⟨∇P⟩ with
 n̂ ∥ Σ_j r_ij w_ij / r_ij² over the same neighbours (the inward normal); the normal component stays the
@@ -22,6 +23,12 @@ import taichi as ti
 from .part import Part
 
 MIN_DET = 0.05  # det C below this (1 in a full neighbourhood, 1/4 in a flat half): keep the MPS gradient
+# ... and blended into it as the spread det C / (tr C / d)^(d−1) (C's smallest eigenvalue where the others are
+# equal, at most d times it otherwise; 0.5 in a flat half) falls from SPREAD_FULL to SPREAD_NONE: neighbours
+# crowded along one direction (a jet's tip, a splash), where C⁻¹ would amplify the pressure's particle-scale
+# noise across it (without it the default dam break threw splashes at Courant 5 and lost particles; a switch
+# instead of the blend let a Lobovsky run blow up; docs/validation.md §7)
+SPREAD_NONE, SPREAD_FULL = 0.1, 0.3
 
 
 @ti.data_oriented
@@ -54,12 +61,16 @@ class SurfaceCorrectedGradient(Part):
                     c += wr * rij.outer_product(rij)
                     inward += wr * rij
             c *= s.grad_coef
-            if c.determinant() > MIN_DET:
+            det = c.determinant()
+            mean = c.trace() / s.dim
+            if det > MIN_DET and mean > 0:
+                spread = det / mean ** (s.dim - 1)
+                share = ti.min(ti.max((spread - SPREAD_NONE) / (SPREAD_FULL - SPREAD_NONE), 0), 1)
                 gc = c.inverse() @ g
                 if ti.static(self.tangential):
                     size = inward.norm()
                     if size > 0:
                         nn = inward / size
                         gc -= nn * nn.dot(gc - g)  # the normal component back to the MPS one
-                g = gc
+                g += share * (gc - g)
         return g
