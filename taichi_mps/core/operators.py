@@ -160,6 +160,20 @@ class MPSOperators:
         return self.grad_coef * g
 
     @ti.func
+    def moment_matrix(self, i, stored: ti.template(), wet_only: ti.template()):
+        """C_i = (d/n⁰) Σ_j w r_ij ⊗ r_ij / r_ij² over the gradient's neighbours (``stored``, ``wet_only`` as
+        there): I on a full lattice, the corrective matrix of a particle with part of one
+        (model/surface_gradient.py)."""
+        c = ti.Matrix.zero(self.real, self.dim, self.dim)
+        xi = self.x[i]
+        for k in range(self.grid.npres[i]):
+            j = self.grid.nbr[i, k]
+            if ti.static(not wet_only) or self.wet(j):
+                rij = self.x[j] - xi
+                c += self.w_over_r2(i, k, rij, stored) * rij.outer_product(rij)
+        return self.grad_coef * c
+
+    @ti.func
     def divergence(self, u, i, stored: ti.template(), wet_only: ti.template()):
         """⟨∇·u⟩_i = (d/n⁰) Σ_j (u_j − u_i)·(r_j − r_i) w / r_ij², the gradient's kernel and neighbours
         (``stored``, ``wet_only`` as in ``gradient``): on a full lattice the negative adjoint of the

@@ -69,19 +69,26 @@ class SurfaceDepth(ZeroSurfacePressure):
             self.psurf[i] = ps
 
     @ti.func
+    def inward(self, i):
+        """Σ_j r_ij w / r_ij² over the fluid neighbours and the walls and dummies not above i: ∇C_i / (d/n⁰),
+        along the inward normal."""
+        s = self.sim
+        g = ti.Vector(s.gravity)
+        gc = ti.Vector.zero(s.real, s.dim)
+        xi = s.x[i]
+        for k in range(s.grid.nnbr[i]):
+            j = s.grid.nbr[i, k]
+            rij = s.x[j] - xi
+            if s.kind[j] == FLUID or rij.dot(g) >= 0:
+                gc += rij * s.w_over_r2(i, k, rij, False)
+        return gc
+
+    @ti.func
     def pressure(self, i):
         s = self.sim
         ps = ti.cast(0, s.real)
         if s.nd[i] >= ti.static(self.min_density):
-            g = ti.Vector(s.gravity)
-            gc = ti.Vector.zero(s.real, s.dim)
-            xi = s.x[i]
-            for k in range(s.grid.nnbr[i]):
-                j = s.grid.nbr[i, k]
-                rij = s.x[j] - xi
-                if s.kind[j] == FLUID or rij.dot(g) >= 0:
-                    gc += rij * s.w_over_r2(i, k, rij, False)
-            up = s.grad_coef * gc.dot(g) / ti.static(self.g * self.flat)
+            up = s.grad_coef * self.inward(i).dot(ti.Vector(s.gravity)) / ti.static(self.g * self.flat)
             ps = ti.static(self.rho_g_delta) * ti.min(ti.max(up, 0), 1)
         return ps
 

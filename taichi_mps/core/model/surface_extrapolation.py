@@ -35,43 +35,18 @@ class ExtrapolatedSurfacePressure(SurfaceDepth):
         top = np.array([s.pos0[fl & (s.case0 == c), 1].max() + self.delta for c in range(s.n_cases)])
         carries = (s.kind0 == FLUID) | (s.kind0 == WALL)
         p0 = np.where(carries, s.rho * self.g * np.maximum(top[s.case0] - s.pos0[:, 1], 0.0), 0.0)
-        self.start.from_numpy(p0.astype(s.np_real))
-        self._start()
-
-    def __init__(self, sim, p):
-        super().__init__(sim, p)
-        self.start = ti.field(sim.real, sim.n)
-
-    @ti.kernel
-    def _start(self):
-        for i in range(self.sim.n):
-            self.sim.pres[i] = self.start[i]
+        s.pres.from_numpy(p0.astype(s.np_real))  # the fields are still in the built order
 
     @ti.func
     def pressure(self, i):
         s = self.sim
         ps = ti.cast(0, s.real)
         if s.nd[i] >= ti.static(self.min_density):
-            g = ti.Vector(s.gravity)
-            inward = ti.Vector.zero(s.real, s.dim)  # ∇C over fluid and the walls not above i
-            slope = ti.Vector.zero(s.real, s.dim)  # the MPS gradient of the last P, P̂ = P_i
-            c = ti.Matrix.zero(s.real, s.dim, s.dim)
-            xi = s.x[i]
-            pi = s.pres[i]
-            for k in range(s.grid.nnbr[i]):
-                j = s.grid.nbr[i, k]
-                rij = s.x[j] - xi
-                wr = s.w_over_r2(i, k, rij, False)
-                if s.kind[j] == FLUID or rij.dot(g) >= 0:
-                    inward += wr * rij
-                if s.carries_pressure(j) and s.wet(j):
-                    slope += (s.pres[j] - pi) * wr * rij
-                    c += wr * rij.outer_product(rij)
-            inward *= s.grad_coef
-            c *= s.grad_coef
+            inward = s.grad_coef * self.inward(i)
+            c = s.moment_matrix(i, False, True)
             size = inward.norm()
             if size > 0 and c.determinant() > MIN_DET:
                 share = ti.min(size / ti.static(self.flat), 1)
-                dpdn = (c.inverse() @ (s.grad_coef * slope)).dot(inward / size)
-                ps = ti.static(self.delta) * share * ti.max(dpdn, 0)
+                slope = s.gradient(s.pres, i, s.pres[i], False, True)  # the last P's, P̂ = P_i, wet neighbours
+                ps = ti.static(self.delta) * share * ti.max((c.inverse() @ slope).dot(inward / size), 0)
         return ps

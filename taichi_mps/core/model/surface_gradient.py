@@ -50,17 +50,7 @@ class SurfaceCorrectedGradient(Part):
         s = self.sim
         g = self.inner.of(f, i, wet_only)
         if s.surface[i] == 1:
-            c = ti.Matrix.zero(s.real, s.dim, s.dim)
-            inward = ti.Vector.zero(s.real, s.dim)
-            xi = s.x[i]
-            for k in range(s.grid.npres[i]):
-                j = s.grid.nbr[i, k]
-                if ti.static(not wet_only) or s.wet(j):
-                    rij = s.x[j] - xi
-                    wr = s.w_over_r2(i, k, rij, True)
-                    c += wr * rij.outer_product(rij)
-                    inward += wr * rij
-            c *= s.grad_coef
+            c = s.moment_matrix(i, True, wet_only)
             det = c.determinant()
             mean = c.trace() / s.dim
             if det > MIN_DET and mean > 0:
@@ -68,6 +58,12 @@ class SurfaceCorrectedGradient(Part):
                 share = ti.min(ti.max((spread - SPREAD_NONE) / (SPREAD_FULL - SPREAD_NONE), 0), 1)
                 gc = c.inverse() @ g
                 if ti.static(self.tangential):
+                    inward = ti.Vector.zero(s.real, s.dim)  # Σ w r_ij / r_ij² over the same neighbours
+                    for k in range(s.grid.npres[i]):
+                        j = s.grid.nbr[i, k]
+                        if ti.static(not wet_only) or s.wet(j):
+                            rij = s.x[j] - s.x[i]
+                            inward += s.w_over_r2(i, k, rij, True) * rij
                     size = inward.norm()
                     if size > 0:
                         nn = inward / size
