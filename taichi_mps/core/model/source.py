@@ -1,7 +1,8 @@
 """The source term b_i of the pressure Poisson equation  −⟨∇²P⟩_i + (ρα/Δt²) P_i = b_i.
 
 With ε_i = (n*_i − n⁰)/n⁰ the density error and Ṅ_i = (Dn*/Dt)_i / n⁰ the rate of the number density
-from the pair velocities (operators.number_density_rate, at the positions r*):
+from the pair velocities (operators.number_density_rate, at the positions r*; ``source_rate=smooth``:
+model/smooth_rate.py's, without the jump where a pair crosses r_e):
 
 * ``hs`` (the default; Khayyer & Gotoh 2009's higher-order source):
       b_i = (ρ/Δt) Ṅ_i + c_ρ (ρ/Δt²) ε_i,   c_ρ = ``hs_gamma`` (0: the pure rate source)
@@ -35,16 +36,30 @@ class DensitySource(Part):
 
 
 @ti.data_oriented
+class ExactRate(Part):
+    """Ṅ_i = (Dn*/Dt)_i / n⁰, the weight's own slope (from the pair weights the number density stored)."""
+
+    @ti.func
+    def of(self, i):
+        s = self.sim
+        return s.number_density_rate_stored(s.v, i) / s.n0
+
+
+@ti.data_oriented
 class HSSource(DensitySource):
-    def __init__(self, sim, p):
+    def __init__(self, sim, p, rate=None):
         super().__init__(sim, p)
         self.hs_gamma = float(p.hs_gamma)
+        self.rate_of = ExactRate(sim) if rate is None else rate  # or smooth_rate.SmoothRate
+
+    @ti.func
+    def prepare(self):
+        self.rate_of.prepare()
 
     @ti.func
     def rate(self, i):
-        """Ṅ_i = (Dn*/Dt)_i / n⁰ (from the pair weights the number density stored)."""
-        s = self.sim
-        return s.number_density_rate_stored(s.v, i) / s.n0
+        """Ṅ_i (``rate_of``: the exact rate, or smooth_rate.py's, slip_rate.py's)."""
+        return self.rate_of.of(i)
 
     @ti.func
     def value(self, i, dt):

@@ -1,0 +1,92 @@
+"""The HS source's rate Ṅ_i blind to water sliding along a wall (option ``source_rate=slip``).
+
+Ṅ_i = (1/n⁰) Σ_j w'(r_ij) e_ij·(u_j − u_i) (source.py) counts every fluid–wall pair, and a fluid
+particle sliding along the wall particles approaches the ones ahead and leaves the ones behind: on a
+lattice the two do not cancel, so a film sliding down a wall reads as compressed, and the PPE pushes it
+off the wall and holds it up. The dam-break column then falls at 0.6–0.7 g at its back wall where
+potential flow gives 0.89 g, and Martin & Moyce's residual column reads high by 0.05 of its height at
+any D (docs/validation.md, "The wall's roughness in the rate"). A smooth wall's share of n depends on
+the distance to it alone, so its rate on the normal velocity alone: here each fluid–solid pair keeps
+the component of u_j − u_i along the wall's normal n̂,
+
+    Ṅ_i = (1/n⁰) [Σ_{same side} w' e_ij·Δu_ij + n̂ᵀ (Σ_{fluid–solid} w' e_ij Δu_ijᵀ) n̂],
+
+n̂ a wall particle's own (``prepare``: Σ ± (r_k − r_j) w over its wall (+) and dummy (−) neighbours,
+which points out of the solid whatever the fluid does), and at a fluid particle the mean of its wall
+neighbours' (weighted by w). Where no normal is found (a wall without dummies behind it) the pair
+keeps its whole relative velocity. At rest every term is 0: still water stays p' ≡ 0.
+"""
+
+import taichi as ti
+
+from ..particles import DUMMY, FLUID, WALL
+from .part import Part
+
+
+@ti.data_oriented
+class SlipRate(Part):
+    """Ṅ_i with the fluid–solid pairs' relative velocity along the wall normal alone."""
+
+    def __init__(self, sim):
+        super().__init__(sim)
+        self.normal = ti.Vector.field(sim.dim, sim.real, sim.n)  # wall particles' outward unit normal (0: none)
+
+    @ti.func
+    def prepare(self):
+        """Each wall particle's normal from its wall and dummy neighbours (the weights the number
+        density stored in this assemble); others 0. The walls' own geometry: a moving tank's turns with it."""
+        s = self.sim
+        ti.loop_config(serialize=s.serial)
+        for j in range(s.n):
+            out = ti.Vector.zero(s.real, s.dim)
+            if s.kind[j] == WALL:
+                xj = s.x[j]
+                for k in range(s.grid.nnbr[j]):
+                    m = s.grid.nbr[j, k]
+                    km = s.kind[m]
+                    sign = ti.select(km == WALL, 1.0, ti.select(km == DUMMY, -1.0, 0.0))
+                    out += sign * s.pair_w[j, k] * (s.x[m] - xj)
+                size = out.norm()
+                if size > 1e-6 * s.D:
+                    out /= size
+                else:
+                    out *= 0
+            self.normal[j] = out
+
+    @ti.func
+    def of(self, i):
+        s = self.sim
+        d = ti.static(s.dim)
+        same = ti.cast(0, s.real)  # Σ w' e·Δu over pairs of one side (fluid–fluid, solid–solid)
+        cross = ti.Matrix.zero(s.real, d, d)  # Σ w' e Δuᵀ over fluid–solid pairs
+        nn = ti.Vector.zero(s.real, d)  # the normal: a wall particle's own, or Σ w n̂ of the wall neighbours
+        xi, ui = s.x[i], s.v[i]
+        fluid_i = s.kind[i] == FLUID
+        if not fluid_i:
+            nn = self.normal[i]
+        for k in range(s.grid.nnbr[i]):
+            j = s.grid.nbr[i, k]
+            w = ti.cast(0, s.real)
+            slope = ti.cast(0, s.real)  # w'(r)/r
+            rij = s.x[j] - xi
+            if ti.static(s.weight_code == 0):
+                w = s.pair_w[i, k]
+                a = w + 1
+                slope = -ti.select(w > 0, a * a * a, 0) / (s.re * s.re)  # w'/r = −(r_e/r)³/r_e²
+            else:
+                r = rij.norm()
+                w = s.w(r)
+                slope = ti.select(w > 0, -1 / (s.re * ti.select(r > 0, r, s.re)), 0)
+            du = s.v[j] - ui
+            fluid_j = (k < s.grid.npres[i]) & (s.kind[j] == FLUID)
+            if fluid_j == fluid_i:
+                same += slope * rij.dot(du)
+            else:
+                cross += slope * rij.outer_product(du)
+                if fluid_i:
+                    nn += w * self.normal[j]  # dummies: 0
+        size2 = nn.norm_sqr()
+        along = cross.trace()
+        if size2 > 0:
+            along = nn.dot(cross @ nn) / size2
+        return (same + along) / s.n0
