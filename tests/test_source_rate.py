@@ -59,9 +59,10 @@ def test_smooth_slope_is_zero_at_re_and_reads_a_divergence_alike(code):
 
 def test_smooth_and_slip_rates_are_the_exact_one_inside_the_water():
     """A uniform dilation u = ε (r − r_c): in the tank's interior (a full lattice) the smooth rate equals
-    the exact one (its scale is the lattice's), and the slip rate is the exact one away from the walls."""
+    the exact one (its scale is the lattice's), and the slip rates are their own kernels' away from the
+    walls."""
     out = {}
-    for rate in ("exact", "smooth", "slip"):
+    for rate in ("exact", "smooth", "slip", "smooth_slip"):
         sim, x, kind = still_tank(rate)
         u = 0.3 * (x - x[kind == tm.FLUID].mean(axis=0))
         out[rate] = rates_at(sim, u)
@@ -72,6 +73,7 @@ def test_smooth_and_slip_rates_are_the_exact_one_inside_the_water():
     assert inside.sum() > 20
     np.testing.assert_allclose(out["smooth"][inside], out["exact"][inside], rtol=1e-9)
     np.testing.assert_allclose(out["slip"][inside], out["exact"][inside], rtol=1e-12)
+    np.testing.assert_allclose(out["smooth_slip"][inside], out["smooth"][inside], rtol=1e-12)
 
 
 def test_water_sliding_along_the_floor_reads_as_compressed_only_with_the_exact_rate():
@@ -80,7 +82,7 @@ def test_water_sliding_along_the_floor_reads_as_compressed_only_with_the_exact_r
     lattice's roughness); with the slip rate it is zero there (the floor's normal is vertical), and the
     side wall that the water runs into still reads it."""
     res = {}
-    for rate in ("exact", "slip"):
+    for rate in ("exact", "slip", "smooth_slip"):
         sim, x, kind = still_tank(rate)
         u = np.zeros_like(x)
         u[:, 0] = 0.1
@@ -91,12 +93,13 @@ def test_water_sliding_along_the_floor_reads_as_compressed_only_with_the_exact_r
     middle = floor_rows & (x[:, 0] > xf[:, 0].min() + 3 * sim.re) & (x[:, 0] < xf[:, 0].max() - 3 * sim.re)
     scale = 0.1 / sim.D  # a rate of order u/D
     assert np.abs(res["exact"][middle]).max() > 0.01 * scale
-    assert np.abs(res["slip"][middle]).max() < 1e-9 * scale
     side = fl & (x[:, 0] > xf[:, 0].max() - 0.5 * sim.D)  # against the right wall, running into it
-    assert (res["slip"][side] > 0.1 * scale).all()
+    for rate in ("slip", "smooth_slip"):
+        assert np.abs(res[rate][middle]).max() < 1e-9 * scale
+        assert (res[rate][side] > 0.1 * scale).all()
 
 
-@pytest.mark.parametrize("rate", ["smooth", "slip"])
+@pytest.mark.parametrize("rate", ["smooth", "slip", "smooth_slip"])
 def test_still_tank_stays_still(rate):
     """At rest every rate is 0, so p' ≡ 0 and the tank holds still to round-off (100 steps)."""
     scene = tm.load_scene(STILL, {"end_time": 0.1, "source_rate": rate})

@@ -67,7 +67,7 @@ class ModelOptions(OptionGroup):
     hs_gamma: float = 0.0  # weight of the density term (rho/dt^2)(n* - n0)/n0 added to the hs / ecs source
     source_rate: str = "exact"  # the hs / ecs source's rate Dn*/Dt: exact (the weight's own slope, which jumps
     # where a pair crosses r_e), smooth (a C1 kernel's slope, scaled alike; model/smooth_rate.py) or slip
-    # (fluid-wall pairs by their velocity along the wall normal; model/slip_rate.py)
+    # (fluid-wall pairs by their velocity along the wall normal; model/slip_rate.py) or smooth_slip (both)
     volume_relaxation: float = 0.0  # > 0: time constant [s] of a term restoring each case's mean interior
     # n*/n0 to its first-step value, a uniform divergence (model/volume_source.py; 0: off)
     alpha: float = 0.45e-9  # compressibility [1/Pa] added to the PPE diagonal as rho*alpha/dt^2
@@ -106,7 +106,7 @@ class ModelOptions(OptionGroup):
         "weight": ("standard", "linear"),
         "lattice": ("auto", "square", "hex"),
         "source": ("density", "hs", "ecs", "adjoint"),
-        "source_rate": ("exact", "smooth", "slip"),
+        "source_rate": ("exact", "smooth", "slip", "smooth_slip"),
         "gradient": ("stabilized", "plain"),
         "surface_gradient": ("mps", "corrected", "tangential"),
         "hyperviscosity_walls": ("dirichlet", "neumann"),

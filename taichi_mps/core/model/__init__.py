@@ -8,7 +8,7 @@ call the parts and never ask which variant they have: a part is a ``ti.data_orie
 | body force | body_force.py, tank_frame.py, moving_walls.py | ``BodyForce``: gravity (unless the split carries it) + each case's force; ``TankFrameForce``: with the terms of a turning tank (a scene whose motion ``rotates``); ``MovingWalls``: the tank's walls moved instead, gravity alone on the water (``tank_motion=walls``) |
 | viscosity | viscosity.py, fixed_hyperviscosity.py | ``Viscosity``, ``Hyperviscosity`` (``hyperviscosity`` > 0), ``FixedScaleHyperviscosity`` (and ``hyperviscosity_time`` > 0) |
 | collision | collision.py | ``Collision``, ``NoCollision`` (``collision``) |
-| PPE source | source.py, smooth_rate.py, slip_rate.py, adjoint_source.py, volume_source.py | ``HSSource``, ``ECSSource``, ``DensitySource``, ``AdjointSource`` (``source``), the rate of the first two ``ExactRate``, ``SmoothRate`` or ``SlipRate`` (``source_rate``); ``VolumeConserving`` around it (``volume_relaxation`` > 0) |
+| PPE source | source.py, smooth_rate.py, slip_rate.py, adjoint_source.py, volume_source.py | ``HSSource``, ``ECSSource``, ``DensitySource``, ``AdjointSource`` (``source``), the rate of the first two ``ExactRate``, ``SmoothRate``, ``SlipRate`` or ``SmoothSlipRate`` (``source_rate``); ``VolumeConserving`` around it (``volume_relaxation`` > 0) |
 | free-surface pressure | free_surface.py, surface_extrapolation.py | ``ZeroSurfacePressure``, ``SurfaceDepth`` (``surface_depth`` > 0), ``ExtrapolatedSurfacePressure`` (``surface_pressure=extrapolated``) |
 | what the PPE solves for | hydrostatic.py | ``PressureSplit``, ``TotalPressure`` (``pressure_split``) |
 | pressure gradient | pressure_gradient.py, surface_gradient.py | ``StabilizedGradient``, ``PlainGradient`` (``gradient``); ``SurfaceCorrectedGradient`` around it (``surface_gradient=corrected``, ``tangential``) |
@@ -30,7 +30,7 @@ from .hydrostatic import PressureSplit, TotalPressure
 from .moving_walls import MovingWalls
 from .pressure_gradient import GRADIENTS
 from .shifting import Shifting
-from .slip_rate import SlipRate
+from .slip_rate import SlipRate, SmoothSlipRate
 from .smooth_rate import SmoothRate
 from .source import SOURCES as _SOURCES
 from .source import ExactRate
@@ -43,7 +43,7 @@ from .volume_source import VolumeConserving
 #: the PPE sources by option value
 SOURCES = {**_SOURCES, "adjoint": AdjointSource}
 #: the rate of the hs / ecs sources by option value (``source_rate``)
-RATES = {"exact": ExactRate, "smooth": SmoothRate, "slip": SlipRate}
+RATES = {"exact": ExactRate, "smooth": SmoothRate, "slip": SlipRate, "smooth_slip": SmoothSlipRate}
 #: the stabilisations, in the order the step applies them (each ``wanted(p)`` says if it is on)
 STABILIZATIONS = (DynamicStabilization, Shifting)
 

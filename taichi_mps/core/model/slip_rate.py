@@ -21,15 +21,19 @@ import taichi as ti
 
 from ..particles import DUMMY, FLUID, WALL
 from .part import Part
+from .smooth_rate import rate_scale
 
 
 @ti.data_oriented
 class SlipRate(Part):
     """Ṅ_i with the fluid–solid pairs' relative velocity along the wall normal alone."""
 
+    smooth = False  # the weight's own slope (SmoothSlipRate: smooth_rate.py's C¹ slope)
+
     def __init__(self, sim):
         super().__init__(sim)
         self.normal = ti.Vector.field(sim.dim, sim.real, sim.n)  # wall particles' outward unit normal (0: none)
+        self.scale = rate_scale(sim.D, sim.re, sim.dim, sim.weight_code, sim.lattice) if self.smooth else 1.0
 
     @ti.func
     def prepare(self):
@@ -72,11 +76,18 @@ class SlipRate(Part):
             if ti.static(s.weight_code == 0):
                 w = s.pair_w[i, k]
                 a = w + 1
-                slope = -ti.select(w > 0, a * a * a, 0) / (s.re * s.re)  # w'/r = −(r_e/r)³/r_e²
+                if ti.static(self.smooth):
+                    slope = ti.select(w > 0, a * (1 - a * a), 0) / (s.re * s.re)  # (−r_e/r² + 1/r_e)/r
+                else:
+                    slope = -ti.select(w > 0, a * a * a, 0) / (s.re * s.re)  # w'/r = −(r_e/r)³/r_e²
             else:
                 r = rij.norm()
                 w = s.w(r)
-                slope = ti.select(w > 0, -1 / (s.re * ti.select(r > 0, r, s.re)), 0)
+                rs = ti.select(r > 0, r, s.re)
+                if ti.static(self.smooth):
+                    slope = ti.select(w > 0, -2 * w / (s.re * rs), 0)  # −2 (1 − r/r_e)/(r_e r)
+                else:
+                    slope = ti.select(w > 0, -1 / (s.re * rs), 0)
             du = s.v[j] - ui
             fluid_j = (k < s.grid.npres[i]) & (s.kind[j] == FLUID)
             if fluid_j == fluid_i:
@@ -89,4 +100,12 @@ class SlipRate(Part):
         along = cross.trace()
         if size2 > 0:
             along = nn.dot(cross @ nn) / size2
-        return (same + along) / s.n0
+        return ti.static(self.scale / s.n0) * (same + along)
+
+
+@ti.data_oriented
+class SmoothSlipRate(SlipRate):
+    """The slip rate with smooth_rate.py's C¹ slope (scaled alike): neither the wall's roughness nor the
+    jump where a pair crosses r_e (option ``source_rate=smooth_slip``)."""
+
+    smooth = True
