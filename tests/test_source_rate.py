@@ -118,3 +118,8 @@ def test_the_back_wall_top_falls_as_potential_flow_with_the_slip_rate():
     target = slip["corner_ay_exact"]
     assert exact["corner_ay"] - target > 0.05  # slower than potential flow
     assert abs(slip["corner_ay"] - target) < min(0.06, abs(exact["corner_ay"] - target))
+
+
+def test_a_rate_needs_a_rate_source():
+    with pytest.raises(tm.SceneError, match="source_rate=slip"):
+        tm.load_scene(STILL, {"source_rate": "slip", "source": "density"})

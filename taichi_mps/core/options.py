@@ -158,6 +158,11 @@ class ModelOptions(OptionGroup):
             )
         if self.hs_gamma < 0:
             raise SceneError(f"hs_gamma={self.hs_gamma}: must be >= 0")
+        if self.source_rate != "exact" and self.source not in ("hs", "ecs"):
+            raise SceneError(
+                f"source_rate={self.source_rate}: the rate of the hs and ecs sources; "
+                f"source={self.source} has none (use source=hs, or leave source_rate out)"
+            )
         return super().validate()
 
 
