@@ -39,7 +39,9 @@ def test_the_options_choose_the_parts():
         "surface_pressure": "ZeroSurfacePressure",
         "split": "PressureSplit",
         "pressure_gradient": "SurfaceCorrectedGradient",
+        "wall_normals": "NoWallNormals",
     }
+    assert type(m.source.rate_of).__name__ == "ExactRate"
     assert type(m.pressure_gradient.inner).__name__ == "StabilizedGradient"
     assert m.pressure_gradient.surface_plain and m.body_force.scale == 0.0 and m.stabilizations == []
     p = tm.resolve_parameters(
@@ -56,6 +58,13 @@ def test_the_options_choose_the_parts():
     )
     m = model.choose(sim, p)
     assert type(m.source).__name__ == "AdjointSource" and type(m.viscosity).__name__ == "FixedScaleHyperviscosity"
+    p = tm.resolve_parameters(
+        {"D": 0.02, "dt": 1e-3, "end_time": 1, "nu": 1e-6}, {"source_rate": "slip", "collision_walls": "normal"}
+    )
+    m = model.choose(sim, p)
+    assert type(m.source.rate_of).__name__ == "SlipRate" and type(m.collision).__name__ == "NormalWallCollision"
+    assert m.source.rate_of.normals is m.wall_normals is m.collision.normals  # one set of normals
+    assert type(m.wall_normals).__name__ == "WallNormals"
 
 
 @pytest.mark.parametrize("source", ["density", "hs", "ecs"])

@@ -123,3 +123,36 @@ def test_the_back_wall_top_falls_as_potential_flow_with_the_slip_rate():
 def test_a_rate_needs_a_rate_source():
     with pytest.raises(tm.SceneError, match="source_rate=slip"):
         tm.load_scene(STILL, {"source_rate": "slip", "source": "density"})
+
+
+def wall_and_one_particle(velocity, collision_walls):
+    """A floor (a row of wall particles on y = 0, two dummy rows under it) and one fluid particle 0.63 D
+    from the wall particle at the origin, moving at ``velocity``; its velocity after the collision."""
+    D, dt = 0.01, 1e-4
+    p = tm.resolve_parameters(
+        {"D": D, "dt": dt, "nu": 0.0, "end_time": 0.01},
+        {"collision_walls": collision_walls, "pressure_split": False, "hyperviscosity": 0.0},
+    )
+    s = tm.Scene("floor", p)
+    xs = np.arange(-6, 7) * D
+    for row, kind in ((0, tm.WALL), (-1, tm.DUMMY), (-2, tm.DUMMY)):
+        s.particles.add(np.stack([xs, np.full_like(xs, row * D)], axis=1), kind)
+    s.particles.add(np.array([[0.3 * D, 0.55 * D]]), tm.FLUID, np.array([velocity]))
+    sim = tm.Simulation(s)
+    sim.grid.build()
+    sim.assemble(dt)  # the walls' normals
+    sim.collide(dt)
+    return sim.velocities()[sim.kinds() == tm.FLUID][0]
+
+
+def test_the_normal_wall_collision_lets_water_slide_and_stops_it_going_in():
+    """Sliding past a wall particle 0.63 D off (inside c_D D = 0.75 D): the pair collision takes a share
+    of the sliding and lifts the particle; the normal one leaves it. Moving into the floor: the normal
+    one removes (1 + e)/2 of the approach, along the floor's normal."""
+    k1 = 0.5 * (1 + float(tm.NUMERICS["restitution"]))
+    slide = [-0.1, 0.0]  # toward the wall particle at the origin, along the floor
+    pair = wall_and_one_particle(slide, "pair")
+    assert pair[0] > -0.1 + 1e-3 and pair[1] > 1e-3  # slowed and lifted
+    np.testing.assert_allclose(wall_and_one_particle(slide, "normal"), slide, atol=1e-12)
+    down = wall_and_one_particle([0.0, -0.1], "normal")
+    np.testing.assert_allclose(down, [0.0, -0.1 + k1 * 0.1], atol=1e-9)

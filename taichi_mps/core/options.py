@@ -94,6 +94,8 @@ class ModelOptions(OptionGroup):
     collision_distance: float = 0.75  # ... for pairs closer than this fraction of D (MPS-Basic: 0.5, made for
     # the square lattice; on the triangular one wall particles are 1.075 D apart: docs/extremes.md)
     restitution: float = 0.2  # ... coefficient of restitution e; impulse factor (1 + e)
+    collision_walls: str = "pair"  # ... fluid-wall pairs along the pair (pair) or along the wall's normal alone
+    # (normal: water slides along a wall freely; model/collision.py)
     ds: bool = False  # dynamic stabilization (after Tsuruta, Khayyer & Gotoh 2013; model/dynamic_stabilization.py)
     ds_distance: float = 0.9  # ... pairs closer than this (in D) are pushed back
     ds_restore: float = 0.5  # ... share of the distance deficit restored per step (0: only stop the approach)
@@ -107,6 +109,7 @@ class ModelOptions(OptionGroup):
         "lattice": ("auto", "square", "hex"),
         "source": ("density", "hs", "ecs", "adjoint"),
         "source_rate": ("exact", "smooth", "slip", "smooth_slip"),
+        "collision_walls": ("pair", "normal"),
         "gradient": ("stabilized", "plain"),
         "surface_gradient": ("mps", "corrected", "tangential"),
         "hyperviscosity_walls": ("dirichlet", "neumann"),

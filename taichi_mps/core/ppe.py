@@ -39,6 +39,7 @@ class PressureEquation:
             # fluid: the free surface (Dirichlet); a wall particle: dry, above the water (its own threshold)
             beta = ti.select(self.kind[i] == FLUID, ti.static(self.beta), ti.static(self.beta_wall))
             self.surface[i] = 1 if self.carries_pressure(i) and s < beta * self.n0 else 0
+        self.model.wall_normals.update()  # the walls' normals, from the weights just stored (model/wall_normals.py)
         self.model.surface_pressure.prepare()  # P_s on the surface fluid
         self.model.source.prepare()  # per-case sums a source needs (model/volume_source.py)
         self.model.split.to_unknown()  # pres holds the total P between steps: the warm start of the unknown

@@ -7,7 +7,8 @@ call the parts and never ask which variant they have: a part is a ``ti.data_orie
 |---|---|---|
 | body force | body_force.py, tank_frame.py, moving_walls.py | ``BodyForce``: gravity (unless the split carries it) + each case's force; ``TankFrameForce``: with the terms of a turning tank (a scene whose motion ``rotates``); ``MovingWalls``: the tank's walls moved instead, gravity alone on the water (``tank_motion=walls``) |
 | viscosity | viscosity.py, fixed_hyperviscosity.py | ``Viscosity``, ``Hyperviscosity`` (``hyperviscosity`` > 0), ``FixedScaleHyperviscosity`` (and ``hyperviscosity_time`` > 0) |
-| collision | collision.py | ``Collision``, ``NoCollision`` (``collision``) |
+| collision | collision.py | ``Collision``, ``NoCollision`` (``collision``), ``NormalWallCollision`` (``collision_walls=normal``) |
+| wall normals | wall_normals.py | ``WallNormals`` where the slip rate or the normal wall collision asks for them, ``NoWallNormals`` |
 | PPE source | source.py, smooth_rate.py, slip_rate.py, adjoint_source.py, volume_source.py | ``HSSource``, ``ECSSource``, ``DensitySource``, ``AdjointSource`` (``source``), the rate of the first two ``ExactRate``, ``SmoothRate``, ``SlipRate`` or ``SmoothSlipRate`` (``source_rate``); ``VolumeConserving`` around it (``volume_relaxation`` > 0) |
 | free-surface pressure | free_surface.py, surface_extrapolation.py | ``ZeroSurfacePressure``, ``SurfaceDepth`` (``surface_depth`` > 0), ``ExtrapolatedSurfacePressure`` (``surface_pressure=extrapolated``) |
 | what the PPE solves for | hydrostatic.py | ``PressureSplit``, ``TotalPressure`` (``pressure_split``) |
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 
 from .adjoint_source import AdjointSource
 from .body_force import BodyForce
-from .collision import Collision, NoCollision
+from .collision import Collision, NoCollision, NormalWallCollision
 from .dynamic_stabilization import DynamicStabilization
 from .fixed_hyperviscosity import FixedScaleHyperviscosity
 from .free_surface import SurfaceDepth, ZeroSurfacePressure
@@ -39,6 +40,7 @@ from .surface_gradient import SurfaceCorrectedGradient
 from .tank_frame import TankFrameForce
 from .viscosity import Hyperviscosity, Viscosity
 from .volume_source import VolumeConserving
+from .wall_normals import NoWallNormals, WallNormals
 
 #: the PPE sources by option value
 SOURCES = {**_SOURCES, "adjoint": AdjointSource}
@@ -60,9 +62,11 @@ class Model:
     split: object
     pressure_gradient: object
     stabilizations: list
+    wall_normals: object
 
     def parts(self):
         return [
+            self.wall_normals,
             self.body_force,
             self.viscosity,
             self.collision,
@@ -93,8 +97,12 @@ def choose(sim, p):
     if float(p.surface_depth) > 0:
         surface = (ExtrapolatedSurfacePressure if p.surface_pressure == "extrapolated" else SurfaceDepth)(sim, p)
     split = PressureSplit(sim, gradient, p, level=surface.delta) if split_on else TotalPressure(sim, gradient, p)
+    slip = p.source_rate in ("slip", "smooth_slip") and p.source in ("hs", "ecs")
+    normals = WallNormals(sim) if slip or (p.collision and p.collision_walls == "normal") else NoWallNormals(sim)
     if p.source in ("hs", "ecs"):  # the sources of the number density's rate
-        source = SOURCES[p.source](sim, p, rate=RATES[p.source_rate](sim))
+        source = SOURCES[p.source](
+            sim, p, rate=RATES[p.source_rate](sim, normals) if slip else RATES[p.source_rate](sim)
+        )
     else:
         source = SOURCES[p.source](sim, p)
     if float(p.volume_relaxation) > 0:
@@ -106,10 +114,18 @@ def choose(sim, p):
     return Model(
         body_force=body_force(sim, gravity_here=not split.carries_gravity),
         viscosity=viscosity(sim, p),
-        collision=Collision(sim, p) if p.collision else NoCollision(sim),
+        collision=collision(sim, p, normals),
         source=source,
         surface_pressure=surface,
         split=split,
         pressure_gradient=gradient,
         stabilizations=[S(sim, p) for S in STABILIZATIONS if S.wanted(p)],
+        wall_normals=normals,
     )
+
+
+def collision(sim, p, normals):
+    """MPS-Basic's pair collision, with fluid–wall pairs along the wall's normal (``collision_walls``), or none."""
+    if not p.collision:
+        return NoCollision(sim)
+    return NormalWallCollision(sim, p, normals) if p.collision_walls == "normal" else Collision(sim, p)

@@ -11,15 +11,14 @@ the component of u_j − u_i along the wall's normal n̂,
 
     Ṅ_i = (1/n⁰) [Σ_{same side} w' e_ij·Δu_ij + n̂ᵀ (Σ_{fluid–solid} w' e_ij Δu_ijᵀ) n̂],
 
-n̂ a wall particle's own (``prepare``: Σ ± (r_k − r_j) w over its wall (+) and dummy (−) neighbours,
-which points out of the solid whatever the fluid does), and at a fluid particle the mean of its wall
-neighbours' (weighted by w). Where no normal is found (a wall without dummies behind it) the pair
+n̂ a wall particle's own (wall_normals.py), and at a fluid particle the mean of its wall neighbours'
+(weighted by w). Where no normal is found (a wall without dummies behind it) the pair
 keeps its whole relative velocity. At rest every term is 0: still water stays p' ≡ 0.
 """
 
 import taichi as ti
 
-from ..particles import DUMMY, FLUID, WALL
+from ..particles import FLUID
 from .part import Part
 from .smooth_rate import rate_scale
 
@@ -30,32 +29,10 @@ class SlipRate(Part):
 
     smooth = False  # the weight's own slope (SmoothSlipRate: smooth_rate.py's C¹ slope)
 
-    def __init__(self, sim):
+    def __init__(self, sim, normals):
         super().__init__(sim)
-        self.normal = ti.Vector.field(sim.dim, sim.real, sim.n)  # wall particles' outward unit normal (0: none)
+        self.normals = normals  # wall_normals.WallNormals: each wall particle's outward normal
         self.scale = rate_scale(sim.D, sim.re, sim.dim, sim.weight_code, sim.lattice) if self.smooth else 1.0
-
-    @ti.func
-    def prepare(self):
-        """Each wall particle's normal from its wall and dummy neighbours (the weights the number
-        density stored in this assemble); others 0. The walls' own geometry: a moving tank's turns with it."""
-        s = self.sim
-        ti.loop_config(serialize=s.serial)
-        for j in range(s.n):
-            out = ti.Vector.zero(s.real, s.dim)
-            if s.kind[j] == WALL:
-                xj = s.x[j]
-                for k in range(s.grid.nnbr[j]):
-                    m = s.grid.nbr[j, k]
-                    km = s.kind[m]
-                    sign = ti.select(km == WALL, 1.0, ti.select(km == DUMMY, -1.0, 0.0))
-                    out += sign * s.pair_w[j, k] * (s.x[m] - xj)
-                size = out.norm()
-                if size > 1e-6 * s.D:
-                    out /= size
-                else:
-                    out *= 0
-            self.normal[j] = out
 
     @ti.func
     def of(self, i):
@@ -67,7 +44,7 @@ class SlipRate(Part):
         xi, ui = s.x[i], s.v[i]
         fluid_i = s.kind[i] == FLUID
         if not fluid_i:
-            nn = self.normal[i]
+            nn = self.normals.normal[i]
         for k in range(s.grid.nnbr[i]):
             j = s.grid.nbr[i, k]
             w = ti.cast(0, s.real)
@@ -95,7 +72,7 @@ class SlipRate(Part):
             else:
                 cross += slope * rij.outer_product(du)
                 if fluid_i:
-                    nn += w * self.normal[j]  # dummies: 0
+                    nn += w * self.normals.normal[j]  # dummies: 0
         size2 = nn.norm_sqr()
         along = cross.trace()
         if size2 > 0:
