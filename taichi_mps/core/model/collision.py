@@ -15,19 +15,20 @@ from ..particles import FLUID
 from .part import Part
 
 
+@ti.func
+def pair_impulse(rij, dist, vrel, k1):
+    """−(1+e)/2 of the approach along the pair, (vrel·e) e for vrel·e > 0 (e = r_ij/dist), else 0."""
+    du = vrel * 0
+    vn = vrel.dot(rij) / dist
+    if vn > 0:
+        du -= k1 * vn * rij / dist
+    return du
+
+
 @ti.data_oriented
 class NoCollision(Part):
     def apply(self, dt):
         """Nothing (option collision=false)."""
-
-    @ti.func
-    def impulse(self, j, rij, dist, vrel, k1):
-        """The change of u_i from neighbour j at r_ij, |r_ij| = dist, approaching at vrel = u_i − u_j."""
-        du = ti.Vector.zero(self.sim.real, self.sim.dim)
-        vn = vrel.dot(rij) / dist
-        if vn > 0:
-            du -= k1 * vn * rij / dist
-        return du
 
     @ti.func
     def collide(self, dt):
@@ -51,11 +52,7 @@ class Collision(Part):
     @ti.func
     def impulse(self, j, rij, dist, vrel, k1):
         """The change of u_i from neighbour j at r_ij, |r_ij| = dist, approaching at vrel = u_i − u_j."""
-        du = ti.Vector.zero(self.sim.real, self.sim.dim)
-        vn = vrel.dot(rij) / dist
-        if vn > 0:
-            du -= k1 * vn * rij / dist
-        return du
+        return pair_impulse(rij, dist, vrel, k1)
 
     @ti.func
     def collide(self, dt):
@@ -103,7 +100,5 @@ class NormalWallCollision(Collision):
             if vn > 0:
                 du += k1 * vn * n
         else:
-            vn = vrel.dot(rij) / dist
-            if vn > 0:
-                du -= k1 * vn * rij / dist
+            du = pair_impulse(rij, dist, vrel, k1)
         return du
