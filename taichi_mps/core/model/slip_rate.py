@@ -3,9 +3,9 @@
 Ṅ_i = (1/n⁰) Σ_j w'(r_ij) e_ij·(u_j − u_i) (source.py) counts every fluid–wall pair, and a fluid
 particle sliding along the wall particles approaches the ones ahead and leaves the ones behind: on a
 lattice the two do not cancel, so a film sliding down a wall reads as compressed, and the PPE pushes it
-off the wall and holds it up. The dam-break column then falls at 0.6–0.7 g at its back wall where
-potential flow gives 0.89 g, and Martin & Moyce's residual column reads high by 0.05 of its height at
-any D (docs/validation.md, "The wall's roughness in the rate"). A smooth wall's share of n depends on
+off the wall and holds it up: the dam-break column's top at the back wall falls slower than potential
+flow, and Martin & Moyce's residual column reads high, at any D (docs/validation.md §7, "The rate at
+the walls", has the figures). A smooth wall's share of n depends on
 the distance to it alone, so its rate on the normal velocity alone: here each fluid–solid pair keeps
 the component of u_j − u_i along the wall's normal n̂,
 

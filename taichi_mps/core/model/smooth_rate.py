@@ -3,9 +3,9 @@
 The rate of source.py, Ṅ_i = (1/n⁰) Σ_j w'(r_ij) e_ij·(u_j − u_i), takes the weight's own slope, and
 w = r_e/r − 1 leaves r_e with w'(r_e) = −1/r_e, about a quarter of a nearest neighbour's: Ṅ jumps
 whenever a pair crosses r_e. In a lattice sliding along a wall, every particle of a column crosses at
-the same instant: the dam-break column, after falling 0.06 D, gets a pressure pulse along its back wall
-that stops the top's fall for a step and leaves it falling at 0.6–0.7 g instead of potential flow's
-0.89 g, at any D (docs/validation.md, "The rate's jump at r_e"). Here the slope is that of a C¹
+the same instant: the dam-break column, a fraction of D into its fall, gets a pressure pulse along its
+back wall that stops the top's fall for a step and leaves it slower than potential flow, at any D
+(docs/validation.md §7, "The rate at the walls"). Here the slope is that of a C¹
 kernel (Shakibaeinia & Jin 2010's w = r_e/r + r/r_e − 2 for the standard weight, (1 − r/r_e)² for the
 linear one), scaled so that a uniform divergence reads as with the weight's own slope on the initial
 lattice; at rest both are 0, so still water stays p' ≡ 0.
