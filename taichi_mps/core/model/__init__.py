@@ -97,7 +97,7 @@ def choose(sim, p):
     if float(p.surface_depth) > 0:
         surface = (ExtrapolatedSurfacePressure if p.surface_pressure == "extrapolated" else SurfaceDepth)(sim, p)
     split = PressureSplit(sim, gradient, p, level=surface.delta) if split_on else TotalPressure(sim, gradient, p)
-    slip = p.source_rate in ("slip", "smooth_slip") and p.source in ("hs", "ecs")
+    slip = p.source_rate in ("slip", "smooth_slip")  # the options refuse a rate beside a source without one
     normals = WallNormals(sim) if slip or (p.collision and p.collision_walls == "normal") else NoWallNormals(sim)
     if p.source in ("hs", "ecs"):  # the sources of the number density's rate
         source = SOURCES[p.source](

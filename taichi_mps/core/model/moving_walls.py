@@ -230,11 +230,4 @@ class MovingWalls(BodyForce):
 
     def permute(self, perm):
         """The memory re-sort (core/memory_order.py) moved the particles: ``home`` follows."""
-        self._permute_home(perm)
-
-    @ti.kernel
-    def _permute_home(self, perm: ti.types.ndarray()):
-        for j in range(self.sim.n):
-            self._scratch[j] = self.home[perm[j]]
-        for j in range(self.sim.n):
-            self.home[j] = self._scratch[j]
+        self.permute_vectors(self.home, self._scratch, perm)

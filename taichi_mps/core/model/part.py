@@ -21,3 +21,11 @@ class Part:
     def permute(self, perm):
         """Host: the memory re-sort moved slot perm[j] to slot j; a part's own per-particle fields
         follow it (none by default; core/memory_order.py)."""
+
+    @ti.kernel
+    def permute_vectors(self, field: ti.template(), scratch: ti.template(), perm: ti.types.ndarray()):
+        """``permute`` of a per-particle vector field: slot j takes slot perm[j]'s value, through ``scratch``."""
+        for j in range(self.sim.n):
+            scratch[j] = field[perm[j]]
+        for j in range(self.sim.n):
+            field[j] = scratch[j]

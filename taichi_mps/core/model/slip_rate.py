@@ -20,7 +20,7 @@ import taichi as ti
 
 from ..particles import FLUID
 from .part import Part
-from .smooth_rate import rate_scale
+from .smooth_rate import pair_slope, rate_scale
 
 
 @ti.data_oriented
@@ -47,24 +47,8 @@ class SlipRate(Part):
             nn = self.normals.normal[i]
         for k in range(s.grid.nnbr[i]):
             j = s.grid.nbr[i, k]
-            w = ti.cast(0, s.real)
-            slope = ti.cast(0, s.real)  # w'(r)/r
             rij = s.x[j] - xi
-            if ti.static(s.weight_code == 0):
-                w = s.pair_w[i, k]
-                a = w + 1
-                if ti.static(self.smooth):
-                    slope = ti.select(w > 0, a * (1 - a * a), 0) / (s.re * s.re)  # (−r_e/r² + 1/r_e)/r
-                else:
-                    slope = -ti.select(w > 0, a * a * a, 0) / (s.re * s.re)  # w'/r = −(r_e/r)³/r_e²
-            else:
-                r = rij.norm()
-                w = s.w(r)
-                rs = ti.select(r > 0, r, s.re)
-                if ti.static(self.smooth):
-                    slope = ti.select(w > 0, -2 * w / (s.re * rs), 0)  # −2 (1 − r/r_e)/(r_e r)
-                else:
-                    slope = ti.select(w > 0, -1 / (s.re * rs), 0)
+            w, slope = pair_slope(s, i, k, rij, self.smooth)  # w'(r)/r
             du = s.v[j] - ui
             fluid_j = (k < s.grid.npres[i]) & (s.kind[j] == FLUID)
             if fluid_j == fluid_i:

@@ -34,6 +34,31 @@ def rate_scale(D, re, dim, code, lattice):
     return float((weight_derivative_np(r, re, code) * r).sum() / (smooth_slope_np(r, re, code) * r).sum())
 
 
+@ti.func
+def pair_slope(s: ti.template(), i, k, rij, smooth: ti.template()):
+    """(w, w'(r)/r) of list entry k of particle i at r_ij: the weight's own slope, or (``smooth``) the C¹
+    kernel's, unscaled. The standard weight reads r_e/r = w + 1 from the pair weight the number density
+    stored (no square root)."""
+    w = ti.cast(0, s.real)
+    slope = ti.cast(0, s.real)
+    if ti.static(s.weight_code == 0):
+        w = s.pair_w[i, k]
+        a = w + 1
+        if ti.static(smooth):
+            slope = ti.select(w > 0, a * (1 - a * a), 0) / (s.re * s.re)  # (−r_e/r² + 1/r_e)/r
+        else:
+            slope = -ti.select(w > 0, a * a * a, 0) / (s.re * s.re)  # −(r_e/r)³/r_e²
+    else:
+        r = rij.norm()
+        w = s.w(r)
+        rs = ti.select(r > 0, r, s.re)
+        if ti.static(smooth):
+            slope = ti.select(w > 0, -2 * w / (s.re * rs), 0)  # −2 (1 − r/r_e)/(r_e r)
+        else:
+            slope = ti.select(w > 0, -1 / (s.re * rs), 0)
+    return w, slope
+
+
 @ti.data_oriented
 class SmoothRate(Part):
     """Ṅ_i = (κ/n⁰) Σ_j w_s'(r_ij) e_ij·(u_j − u_i) over every kind (dummies at rest), κ = :func:`rate_scale`."""
@@ -47,20 +72,9 @@ class SmoothRate(Part):
         s = self.sim
         acc = ti.cast(0, s.real)
         xi, ui = s.x[i], s.v[i]
-        if ti.static(s.weight_code == 0):
-            # with a = w + 1 = r_e/r from the stored pair weight: w_s' e·Δu = a (1 − a²) (r_ij·Δu)/r_e²
-            for k in range(s.grid.nnbr[i]):
-                j = s.grid.nbr[i, k]
-                w = s.pair_w[i, k]
-                a = w + 1
-                acc += ti.select(w > 0, a * (1 - a * a), 0) * (s.x[j] - xi).dot(s.v[j] - ui)
-            acc /= s.re * s.re
-        else:
-            for k in range(s.grid.nnbr[i]):
-                j = s.grid.nbr[i, k]
-                rij = s.x[j] - xi
-                r = rij.norm()
-                inside = (r > 0) & (r < s.re)
-                rs = ti.select(inside, r, s.re)
-                acc += ti.select(inside, -2 * (1 - rs / s.re) / s.re, 0) * rij.dot(s.v[j] - ui) / rs
+        for k in range(s.grid.nnbr[i]):
+            j = s.grid.nbr[i, k]
+            rij = s.x[j] - xi
+            _, slope = pair_slope(s, i, k, rij, True)
+            acc += slope * rij.dot(s.v[j] - ui)
         return ti.static(self.scale / s.n0) * acc

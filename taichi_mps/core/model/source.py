@@ -1,8 +1,9 @@
 """The source term b_i of the pressure Poisson equation  −⟨∇²P⟩_i + (ρα/Δt²) P_i = b_i.
 
 With ε_i = (n*_i − n⁰)/n⁰ the density error and Ṅ_i = (Dn*/Dt)_i / n⁰ the rate of the number density
-from the pair velocities (operators.number_density_rate, at the positions r*; ``source_rate=smooth``:
-model/smooth_rate.py's, without the jump where a pair crosses r_e):
+from the pair velocities (operators.number_density_rate, at the positions r*; other ``source_rate``:
+model/smooth_rate.py's, without the jump where a pair crosses r_e, and slip_rate.py's, blind to sliding
+along a wall):
 
 * ``hs`` (the default; Khayyer & Gotoh 2009's higher-order source):
       b_i = (ρ/Δt) Ṅ_i + c_ρ (ρ/Δt²) ε_i,   c_ρ = ``hs_gamma`` (0: the pure rate source)
@@ -50,11 +51,7 @@ class HSSource(DensitySource):
     def __init__(self, sim, p, rate=None):
         super().__init__(sim, p)
         self.hs_gamma = float(p.hs_gamma)
-        self.rate_of = ExactRate(sim) if rate is None else rate  # or smooth_rate.SmoothRate
-
-    @ti.func
-    def prepare(self):
-        self.rate_of.prepare()
+        self.rate_of = ExactRate(sim) if rate is None else rate  # or model.RATES' others (source_rate)
 
     @ti.func
     def rate(self, i):

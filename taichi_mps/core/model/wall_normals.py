@@ -49,11 +49,4 @@ class WallNormals(Part):
             self.normal[j] = out
 
     def permute(self, perm):
-        self._permute(perm)
-
-    @ti.kernel
-    def _permute(self, perm: ti.types.ndarray()):
-        for j in range(self.sim.n):
-            self._moved[j] = self.normal[perm[j]]
-        for j in range(self.sim.n):
-            self.normal[j] = self._moved[j]
+        self.permute_vectors(self.normal, self._moved, perm)
