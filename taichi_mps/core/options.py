@@ -70,6 +70,8 @@ class ModelOptions(OptionGroup):
     # (fluid-wall pairs by their velocity along the wall normal; model/slip_rate.py) or smooth_slip (both)
     volume_relaxation: float = 0.0  # > 0: time constant [s] of a term restoring each case's mean interior
     # n*/n0 to its first-step value, a uniform divergence (model/volume_source.py; 0: off)
+    wall_relaxation: float = 0.0  # > 0: time constant [s] of a term expanding compressed fluid particles
+    # that have a wall neighbour, (rho/dt) max(n*/n0 - 1, 0)/tau (model/wall_relaxation.py; 0: off)
     alpha: float = 0.45e-9  # compressibility [1/Pa] added to the PPE diagonal as rho*alpha/dt^2
     pressure_split: bool = True  # P = P_h + p', P_h = rho g (y_ref - y) from the highest initial fluid
     # particle, its gradient cancelling gravity exactly; the PPE solves for p' (model/hydrostatic.py)
@@ -154,6 +156,10 @@ class ModelOptions(OptionGroup):
         if self.volume_relaxation < 0:
             raise SceneError(
                 f"volume_relaxation={self.volume_relaxation}: give a time constant in seconds > 0, or 0 (off)"
+            )
+        if self.wall_relaxation < 0:
+            raise SceneError(
+                f"wall_relaxation={self.wall_relaxation}: give a time constant in seconds > 0, or 0 (off)"
             )
         if self.surface_pressure == "extrapolated" and not self.surface_depth > 0:
             raise SceneError(
