@@ -62,6 +62,7 @@ def init(arch="cpu", precision=None, debug=False):
         if not ok:
             raise BackendError(f"--precision f64 is not supported by {used_name} here; use --precision f32")
     _short_source_positions(not debug)
+    _fast_template_keys()
     _current.update(arch=used_name, precision=precision, real=fp)
     return used_name, precision
 
@@ -84,6 +85,32 @@ def _short_source_positions(on=True):
         return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n'
 
     context.get_pos_info = get_pos_info if on else full
+
+
+def _fast_template_keys():
+    """Every kernel launch keys its template arguments, and each kernel here is a method of a
+    ``ti.data_oriented`` object (``self`` a template). Taichi 1.7's key for such an object is a weak
+    reference to it, reached after five failing ``isinstance`` tests, and each failing test on a
+    data-oriented object runs its Python ``__getattribute__`` (the one ``ti.data_oriented`` installs) to
+    read ``__class__``: about a fifth of a small case's step. Give those objects their key at once; every
+    other argument goes the way it did. The keys, and so the kernels chosen, are Taichi's own."""
+    import weakref
+
+    from taichi.lang import kernel_impl
+
+    mapper = getattr(kernel_impl, "TaichiCallableTemplateMapper", None)
+    template = getattr(kernel_impl, "template", None)
+    if mapper is None or template is None or not hasattr(mapper, "extract_arg"):
+        return
+    slow = mapper.__dict__.get("_slow_extract_arg", mapper.extract_arg)
+    mapper._slow_extract_arg = staticmethod(slow)
+
+    def extract_arg(arg, anno, arg_name):
+        if getattr(type(arg), "_data_oriented", False) and isinstance(anno, template):
+            return weakref.ref(arg)
+        return slow(arg, anno, arg_name)
+
+    mapper.extract_arg = staticmethod(extract_arg)
 
 
 def fast_math(arch):

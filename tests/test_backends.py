@@ -214,3 +214,34 @@ def test_a_compile_error_names_the_kernels_file_and_line():
         broken_in_debug()
     assert "^" in str(err.value)
     backend.init("cpu")
+
+
+def test_template_keys_are_taichis_own():
+    """backend._fast_template_keys gives a data-oriented object its key without Taichi's isinstance
+    tests: the same key (a weak reference to it) as Taichi's own path, and every other argument the
+    key Taichi's own path gives."""
+    import taichi as ti
+    from taichi.lang import kernel_impl
+
+    backend.init("cpu")
+    mapper = kernel_impl.TaichiCallableTemplateMapper
+    assert mapper.extract_arg is not mapper._slow_extract_arg
+
+    @ti.data_oriented
+    class Owner:
+        def __init__(self):
+            self.x = ti.field(ti.f64, 4)
+
+        @ti.kernel
+        def fill(self, value: ti.f64):
+            for i in self.x:
+                self.x[i] = value
+
+    owner = Owner()
+    anno = ti.template()
+    fast, slow = mapper.extract_arg(owner, anno, "self"), mapper._slow_extract_arg(owner, anno, "self")
+    assert fast == slow and fast() is owner
+    for other in (3, 2.5, (1, owner)):
+        assert mapper.extract_arg(other, anno, "a") == mapper._slow_extract_arg(other, anno, "a")
+    owner.fill(1.5)
+    assert owner.x.to_numpy().tolist() == [1.5] * 4
