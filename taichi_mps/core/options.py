@@ -158,9 +158,7 @@ class ModelOptions(OptionGroup):
                 f"volume_relaxation={self.volume_relaxation}: give a time constant in seconds > 0, or 0 (off)"
             )
         if self.wall_relaxation < 0:
-            raise SceneError(
-                f"wall_relaxation={self.wall_relaxation}: give a time constant in seconds > 0, or 0 (off)"
-            )
+            raise SceneError(f"wall_relaxation={self.wall_relaxation}: give a time constant in seconds > 0, or 0 (off)")
         if self.surface_pressure == "extrapolated" and not self.surface_depth > 0:
             raise SceneError(
                 "surface_pressure=extrapolated: give the depth it extrapolates over, e.g. --set surface_depth=0.5"
