@@ -11,7 +11,7 @@ time is the less disturbed by other jobs on a shared machine). The cases: the st
 D = 0.008 (the bundled dam break, 1,239 particles) and the benchmark's column 0.25 x 0.5 m at
 D = 0.01, 0.005, 0.0025 (2k, 7k, 24k particles; Δt = 0.1 D); ``--batch-steps N``: also the sweep's batch of
 one worker (every other one of the study's 17 slosh cases, batched, solves on one thread). Results:
-``benchmarks/results/ab_speed.{json,md}`` with the medians of the rounds.
+``benchmarks/results/ab_speed.{json,md}`` (``--name``: another name) with the medians of the rounds.
 """
 
 import argparse
@@ -107,6 +107,7 @@ def main(argv=None):
         help="also the sweep's batch (9 slosh cases on one thread, as a sweep worker) for this many steps",
     )
     ap.add_argument("--no-save", dest="save", action="store_false")
+    ap.add_argument("--name", default="ab_speed", help="the results' file name under benchmarks/results/")
     a = ap.parse_args(argv)
     if not os.path.isdir(os.path.join(a.before, "taichi_mps")):
         print(f"error: --before {a.before} holds no taichi_mps folder", file=sys.stderr)
@@ -184,7 +185,7 @@ def main(argv=None):
         import _results
 
         data = {"before": trees["before"], "rows": rows, "runs": runs, "load_average": [load0, load1]}
-        _results.save("ab_speed", "ab_speed.py", argv, data, "\n".join(table))
+        _results.save(a.name, "ab_speed.py", argv, data, "\n".join(table))
     return 0
 
 
