@@ -39,3 +39,10 @@ def save(name, script, argv, data, table):
     command = f"python benchmarks/{script} " + " ".join(args)
     for path in write(name, command.strip(), data, table):
         print(f"wrote {path}")
+
+
+def parse_row(text):
+    """A ``--row`` of option sets: ``label:name=value,...`` (``--set`` style; a bare label: the defaults)
+    as (label, {name: value})."""
+    label, _, rest = text.partition(":")
+    return label, dict(kv.split("=", 1) for kv in rest.split(",") if kv)

@@ -12,16 +12,11 @@ import argparse
 import json
 import os
 
-from _results import RESULTS, save
+from _results import RESULTS, parse_row, save
 
 from taichi_mps.studies.validation import impulsive_start
 
 NAME = "impulsive_start"
-
-
-def parse_row(text):
-    label, _, rest = text.partition(":")
-    return label, dict(kv.split("=", 1) for kv in rest.split(",") if kv)
 
 
 def table(rows):

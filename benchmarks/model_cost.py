@@ -17,7 +17,7 @@ import statistics
 import subprocess
 import sys
 
-from _results import save
+from _results import parse_row, save
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -34,11 +34,6 @@ t = time.perf_counter()
 sim.step(steps)
 print(json.dumps({"n": sim.n, "ms": (time.perf_counter() - t) / steps * 1e3}))
 """
-
-
-def parse_row(text):
-    label, _, rest = text.partition(":")
-    return label, dict(kv.split("=", 1) for kv in rest.split(",") if kv)
 
 
 def run(D, steps, opts):

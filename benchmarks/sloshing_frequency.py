@@ -17,19 +17,13 @@ import sys
 import time
 
 import numpy as np
-from _results import RESULTS, write
+from _results import RESULTS, parse_row, write
 
 from taichi_mps.core.scene import load_scene
 from taichi_mps.studies.sloshing_frequency import START, built_width, free_oscillation
 from taichi_mps.theory import observed_order, omega1
 
 NAME = "sloshing_frequency"
-
-
-def parse_row(text):
-    label, _, rest = text.partition(":")
-    opts = dict(kv.split("=", 1) for kv in rest.split(",") if kv)
-    return label, opts
 
 
 def main(argv=None):

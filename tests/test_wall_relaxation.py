@@ -21,7 +21,8 @@ def wall_layer_compression(options, seconds=3.0):
     x, kind, surface = sim.positions(), sim.kinds(), sim.free_surface()
     excess = sim.number_density() / sim.n0 - 1
     interior = (kind == tm.FLUID) & (surface == 0)
-    wall_distance = np.minimum(np.minimum(x[:, 0], 0.6 - x[:, 0]), x[:, 1]) / sim.D
+    width = float(scene.p["l"])
+    wall_distance = np.minimum(np.minimum(x[:, 0], width - x[:, 0]), x[:, 1]) / sim.D
     near = interior & (wall_distance < 1.2)
     assert sim.lost().sum() == 0
     return float(excess[near].mean()), float(excess[interior].mean())

@@ -43,6 +43,7 @@ class WallLayerRelaxation(Part):
                 j = s.grid.nbr[i, k]
                 if (k >= s.grid.npres[i]) | (s.kind[j] != FLUID):
                     at_wall = 1
+                    break
             if at_wall == 1:
                 b += s.rho / dt * (s.nd[i] - s.n0) / s.n0 * ti.static(self.rate)
         return b
