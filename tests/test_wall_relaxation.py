@@ -28,24 +28,34 @@ def wall_layer_compression(options, seconds=3.0):
     return float(excess[near].mean()), float(excess[interior].mean())
 
 
-def test_the_wall_layer_stays_uncompressed_beside_the_slip_rate():
+def test_without_the_term_the_wall_layer_compresses_beside_the_slip_rate():
     """With the slip rate alone the wall layer's mean n*/n⁰ rises about 1.7 % a second near resonance
-    (+5 % after 3 s at D = 0.02 m, +8 % at D = 0.01 m); with ``wall_relaxation`` = 0.02 s it stays within
-    1.5 % of its rest value and the interior's mean with it."""
+    (+5 % after 3 s at D = 0.02 m, +8 % at D = 0.01 m)."""
     slip_near, _ = wall_layer_compression({"source_rate": "slip"})
-    relaxed_near, relaxed_all = wall_layer_compression({"source_rate": "slip", "wall_relaxation": 0.02})
     assert slip_near > 0.03
+
+
+@pytest.mark.parametrize("scope", ["particle", "layer"])
+def test_the_wall_layer_stays_uncompressed_beside_the_slip_rate(scope):
+    """With ``wall_relaxation`` = 0.02 s, on each particle's compression or on the layer's mean, the layer
+    stays within 1.5 % of its rest value after 3 s near resonance, and the interior's mean with it."""
+    options = {"source_rate": "slip", "wall_relaxation": 0.02, "wall_relaxation_scope": scope}
+    relaxed_near, relaxed_all = wall_layer_compression(options)
     assert abs(relaxed_near) < 0.015 and abs(relaxed_all) < 0.015
 
 
-def test_still_water_stays_still():
+@pytest.mark.parametrize("scope", ["particle", "layer"])
+def test_still_water_stays_still(scope):
     """At rest n* ≤ n⁰ on the initial lattice, so the term is 0: p' ≡ 0, the tank still to round-off."""
-    scene = tm.load_scene(STILL, {"end_time": 0.1, "source_rate": "slip", "wall_relaxation": 0.02})
+    options = {"end_time": 0.1, "source_rate": "slip", "wall_relaxation": 0.02, "wall_relaxation_scope": scope}
+    scene = tm.load_scene(STILL, options)
     sim = tm.Simulation(scene)
     sim.step(100)
     assert np.abs(sim.velocities()[sim.kinds() == tm.FLUID]).max() < 1e-9
 
 
-def test_a_negative_time_constant_is_one_line():
+def test_a_negative_time_constant_or_an_unknown_scope_is_one_line():
     with pytest.raises(tm.SceneError, match="wall_relaxation=-1"):
         tm.load_scene(STILL, {"wall_relaxation": "-1"})
+    with pytest.raises(tm.SceneError, match="wall_relaxation_scope"):
+        tm.load_scene(STILL, {"wall_relaxation": "0.1", "wall_relaxation_scope": "wall"})

@@ -72,6 +72,8 @@ class ModelOptions(OptionGroup):
     # n*/n0 to its first-step value, a uniform divergence (model/volume_source.py; 0: off)
     wall_relaxation: float = 0.0  # > 0: time constant [s] of a term expanding compressed fluid particles
     # that have a wall neighbour, (rho/dt) max(n*/n0 - 1, 0)/tau (model/wall_relaxation.py; 0: off)
+    wall_relaxation_scope: str = "particle"  # ... on each particle's own n*/n0 - 1 (particle) or on the
+    # mean of the case's wall layer (layer: blind to the sliding's per-particle compressions)
     alpha: float = 0.45e-9  # compressibility [1/Pa] added to the PPE diagonal as rho*alpha/dt^2
     pressure_split: bool = True  # P = P_h + p', P_h = rho g (y_ref - y) from the highest initial fluid
     # particle, its gradient cancelling gravity exactly; the PPE solves for p' (model/hydrostatic.py)
@@ -112,6 +114,7 @@ class ModelOptions(OptionGroup):
         "source": ("density", "hs", "ecs", "adjoint"),
         "source_rate": ("exact", "smooth", "slip", "smooth_slip"),
         "collision_walls": ("pair", "normal"),
+        "wall_relaxation_scope": ("particle", "layer"),
         "gradient": ("stabilized", "plain"),
         "surface_gradient": ("mps", "corrected", "tangential"),
         "hyperviscosity_walls": ("dirichlet", "neumann"),

@@ -9,7 +9,7 @@ call the parts and never ask which variant they have: a part is a ``ti.data_orie
 | viscosity | viscosity.py, fixed_hyperviscosity.py | ``Viscosity``, ``Hyperviscosity`` (``hyperviscosity`` > 0), ``FixedScaleHyperviscosity`` (and ``hyperviscosity_time`` > 0) |
 | collision | collision.py | ``Collision``, ``NoCollision`` (``collision``), ``NormalWallCollision`` (``collision_walls=normal``) |
 | wall normals | wall_normals.py | ``WallNormals`` where the slip rate or the normal wall collision asks for them, ``NoWallNormals`` |
-| PPE source | source.py, smooth_rate.py, slip_rate.py, adjoint_source.py, wall_relaxation.py, volume_source.py | ``HSSource``, ``ECSSource``, ``DensitySource``, ``AdjointSource`` (``source``), the rate of the first two ``ExactRate``, ``SmoothRate``, ``SlipRate`` or ``SmoothSlipRate`` (``source_rate``); ``WallLayerRelaxation`` (``wall_relaxation`` > 0, wall_relaxation.py) and ``VolumeConserving`` (``volume_relaxation`` > 0) around it |
+| PPE source | source.py, smooth_rate.py, slip_rate.py, adjoint_source.py, wall_relaxation.py, volume_source.py | ``HSSource``, ``ECSSource``, ``DensitySource``, ``AdjointSource`` (``source``), the rate of the first two ``ExactRate``, ``SmoothRate``, ``SlipRate`` or ``SmoothSlipRate`` (``source_rate``); ``WallLayerRelaxation`` or ``WallLayerMeanRelaxation`` (``wall_relaxation`` > 0, ``wall_relaxation_scope``; wall_relaxation.py) and ``VolumeConserving`` (``volume_relaxation`` > 0) around it |
 | free-surface pressure | free_surface.py, surface_extrapolation.py | ``ZeroSurfacePressure``, ``SurfaceDepth`` (``surface_depth`` > 0), ``ExtrapolatedSurfacePressure`` (``surface_pressure=extrapolated``) |
 | what the PPE solves for | hydrostatic.py | ``PressureSplit``, ``TotalPressure`` (``pressure_split``) |
 | pressure gradient | pressure_gradient.py, surface_gradient.py | ``StabilizedGradient``, ``PlainGradient`` (``gradient``); ``SurfaceCorrectedGradient`` around it (``surface_gradient=corrected``, ``tangential``) |
@@ -41,7 +41,7 @@ from .tank_frame import TankFrameForce
 from .viscosity import Hyperviscosity, Viscosity
 from .volume_source import VolumeConserving
 from .wall_normals import NoWallNormals, WallNormals
-from .wall_relaxation import WallLayerRelaxation
+from .wall_relaxation import WallLayerMeanRelaxation, WallLayerRelaxation
 
 #: the PPE sources by option value
 SOURCES = {**_SOURCES, "adjoint": AdjointSource}
@@ -107,7 +107,8 @@ def choose(sim, p):
     else:
         source = SOURCES[p.source](sim, p)
     if float(p.wall_relaxation) > 0:
-        source = WallLayerRelaxation(sim, source, p)
+        layer = p.wall_relaxation_scope == "layer"
+        source = (WallLayerMeanRelaxation if layer else WallLayerRelaxation)(sim, source, p)
     if float(p.volume_relaxation) > 0:
         source = VolumeConserving(sim, source, p)
     turns = any(getattr(s.body_force, "rotates", False) for s in sim.scenes)
