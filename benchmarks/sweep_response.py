@@ -29,6 +29,7 @@ def rows_of(sweep_dir):
         rows.append(
             dict(
                 omega_ratio=s["omega_ratio"],
+                X0=s["parameters"].get("X0"),
                 status=s["status"],
                 end_time=s["parameters"]["end_time"],
                 forced_over_l=forced / s["parameters"]["l"] if forced else None,
@@ -42,7 +43,7 @@ def rows_of(sweep_dir):
                 },
             )
         )
-    return sorted(rows, key=lambda r: r["omega_ratio"])
+    return sorted(rows, key=lambda r: (r["omega_ratio"], -(r["X0"] or 0)))
 
 
 def main(argv=None):
@@ -54,18 +55,23 @@ def main(argv=None):
     import _results
 
     rows = rows_of(a.sweep_dir)
+    amplitudes = len({r["X0"] for r in rows}) > 1  # a sweep over the forcing's amplitude too: an X0 column
     pct = lambda v, f="{:+.1f} %": "—" if v is None else f.format(100 * v)  # noqa: E731
     lines = [
         f"{a.label}".strip(),
         "",
-        "| ω/ω₁ | response at ω / l | linear / l | error | free mode ω/ω₁ | volume drift | lost |",
-        "|---|---|---|---|---|---|---|",
+        "| ω/ω₁ |"
+        + (" X0 [m] |" if amplitudes else "")
+        + " response at ω / l | linear / l | error | free mode ω/ω₁ | volume drift | lost |",
+        "|---|" + ("---|" if amplitudes else "") + "---|---|---|---|---|---|",
     ]
     for r in rows:
         num = lambda v: "—" if v is None else f"{v:.4f}"  # noqa: E731
         fm = "—" if r["free_mode_omega_ratio"] is None else f"{r['free_mode_omega_ratio']:.4f}"
         lines.append(
-            f"| {r['omega_ratio']:g} | {num(r['forced_over_l'])} | {num(r['theory_over_l'])} | {pct(r['forced_error'])} "
+            f"| {r['omega_ratio']:g} |"
+            + (f" {r['X0']:g} |" if amplitudes else "")
+            + f" {num(r['forced_over_l'])} | {num(r['theory_over_l'])} | {pct(r['forced_error'])} "
             f"| {fm} | {pct(r['volume_drift'], '{:+.3f} %')} | {r['particles_lost']} |"
         )
     off = [r for r in rows if (r["omega_ratio"] <= 0.9 or r["omega_ratio"] >= 1.1) and r["forced_error"] is not None]

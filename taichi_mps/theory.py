@@ -4,6 +4,7 @@ Pure numpy; no Taichi.  Contents:
 
 * linear sloshing theory for a 2D rectangular tank (:func:`omega1`, :func:`omega_m`,
   :func:`wall_elevation_amplitude`, and from rest under the runs' protocol :func:`linear_from_rest`);
+* the first mode's frequency at a finite amplitude (:func:`standing_wave_frequency_ratio`);
 * hydrostatics (:func:`hydrostatic_pressure`);
 * the Martin & Moyce (1952) dam-break scaling (:func:`martin_moyce_scaling`,
   :func:`martin_moyce_unscale`);
@@ -30,6 +31,7 @@ __all__ = [
     "omega_m",
     "first_mode_velocity",
     "centroid_shift_per_amplitude",
+    "standing_wave_frequency_ratio",
     "wavenumber_m",
     "wall_elevation_amplitude",
     "linear_from_rest",
@@ -157,6 +159,23 @@ def centroid_shift_per_amplitude(l, h):
     of every fluid particle's x, so it reads the mode's amplitude without the surface's roughness."""
     _check_positive(l=l, h=h)
     return 2.0 * l / (np.pi**2 * h)
+
+
+def standing_wave_frequency_ratio(amplitude, l, h):
+    """ω/ω₁ of the first standing wave of wall elevation ``amplitude`` a, to second order in ka
+    (Tadjbakhsh & Keller 1960, J. Fluid Mech. 8, 442; k = π/l, T = tanh kh)::
+
+        ω/ω₁ = 1 + (ka)² (9 T⁻⁴ − 12 T⁻² − 3 − 2 T²) / 64
+
+    The coefficient is −1/8 in deep water and changes sign at kh = 1.058 (h/l = 0.337): deeper tanks
+    slosh slower as the amplitude grows (a soft spring), shallower ones faster. A model's free
+    oscillation at amplitude a reads this shift on top of its own frequency error."""
+    _check_positive(l=l, h=h)
+    k = np.pi / l
+    T2 = np.tanh(k * h) ** 2
+    coef = (9.0 / T2**2 - 12.0 / T2 - 3.0 - 2.0 * T2) / 64.0
+    out = 1.0 + (k * np.asarray(amplitude, float)) ** 2 * coef
+    return float(out) if np.ndim(amplitude) == 0 else out
 
 
 # Bernoulli numbers B_2, B_4, ..., B_16 for the Euler-Maclaurin tail of the Hurwitz zeta.

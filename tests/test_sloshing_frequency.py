@@ -10,7 +10,7 @@ import pytest
 import taichi_mps as tm
 from taichi_mps.core.particles import FLUID
 from taichi_mps.studies.sloshing_frequency import fit_oscillation, free_oscillation
-from taichi_mps.theory import centroid_shift_per_amplitude, first_mode_velocity, omega1
+from taichi_mps.theory import centroid_shift_per_amplitude, first_mode_velocity, omega1, standing_wave_frequency_ratio
 
 
 def test_first_mode_velocity_is_the_linear_mode():
@@ -110,3 +110,17 @@ def test_still_slosh_tank_calms_down_with_the_options(options):
     u = sim.velocities()[sim.kinds() == FLUID]
     assert float(np.sqrt((u * u).sum(1).mean())) < 1e-3
     assert int(sim.lost().sum()) == 0
+
+
+def test_the_mode_softens_with_its_amplitude_as_second_order_theory_says():
+    """At h/l = 0.6 the first mode slows as its amplitude grows (Tadjbakhsh & Keller 1960: −0.11 (ka)²).
+    Between wall elevations of 2 D and 4 D (D = 0.02 m, where the particle surface resolves the motion)
+    the free oscillation's frequency falls by that theory's shift within 0.4 % of ω₁ (measured: −1.33 %
+    against −1.45 %); docs/sloshing.md, "The amplitude it is measured at"."""
+    runs = [free_oscillation({"D": 0.02, "dt": 0.002, "mode_amplitude": a}, periods=5) for a in (0.04, 0.08)]
+    drop = runs[1]["omega_ratio"] - runs[0]["omega_ratio"]
+    theory = standing_wave_frequency_ratio(runs[1]["amplitude"], 0.6, 0.36) - standing_wave_frequency_ratio(
+        runs[0]["amplitude"], 0.6, 0.36
+    )
+    assert drop < -0.01
+    assert drop == pytest.approx(theory, abs=0.004)

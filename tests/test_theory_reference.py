@@ -296,3 +296,18 @@ def test_richardson():
     np.testing.assert_allclose(arr, [2.0, 1.0], atol=1e-9)
     with pytest.raises(ValueError):
         richardson_order(*f, ratio=1.0)
+
+
+def test_standing_wave_frequency_shift_deep_critical_and_the_study_tank():
+    """Tadjbakhsh & Keller's second-order shift: −(ka)²/8 in deep water, none at kh = 1.058 (h/l = 0.337),
+    −0.112 (ka)² in the study's tank (h/l = 0.6), and softening with amplitude there."""
+    l = 0.6
+    k = math.pi / l
+    a = 0.01
+    deep = theory.standing_wave_frequency_ratio(a, l, 100.0)
+    assert deep - 1 == pytest.approx(-((k * a) ** 2) / 8, rel=1e-6)
+    critical = (theory.standing_wave_frequency_ratio(a, l, 1.058 / k) - 1) / (k * a) ** 2
+    assert abs(critical) < 2e-3  # the coefficient, against −0.125 in deep water
+    study = theory.standing_wave_frequency_ratio(np.array([0.02, 0.04]), l, 0.36)
+    assert (study - 1) / (k * np.array([0.02, 0.04])) ** 2 == pytest.approx(-0.1118, abs=5e-4)
+    assert theory.standing_wave_frequency_ratio(a, l, 0.1) > 1  # shallow: a hard spring
