@@ -62,13 +62,19 @@ class PressureEquation:
         """Per case: Σ (n*/n⁰ − 1) over the fluid off the free surface into ``excess``, how many into
         ``count`` (after ``rows``): the volume as the interior sees it (output/volume.py,
         model/volume_source.py); surface particles' n* measures the air around them, not their spacing."""
+        self.fluid_density_excess(excess, count, self.surface, 0)
+
+    @ti.func
+    def fluid_density_excess(self, excess, count, flag: ti.template(), value: ti.template()):
+        """Per case: Σ (n*/n⁰ − 1) over the fluid particles whose ``flag`` is ``value`` into ``excess``,
+        how many into ``count``."""
         ti.loop_config(serialize=self.serial)
         for c in range(self.n_cases):
             excess[c] = 0
             count[c] = 0
         ti.loop_config(serialize=self.serial)
         for i in range(self.n):
-            if self.kind[i] == FLUID and self.surface[i] == 0:
+            if self.kind[i] == FLUID and flag[i] == value:
                 c = self.case[i]
                 excess[c] += self.nd[i] / ti.static(self.n0) - 1
                 count[c] += 1

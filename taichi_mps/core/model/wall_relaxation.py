@@ -75,19 +75,12 @@ class WallLayerMeanRelaxation(WallLayerRelaxation):
         s = self.sim
         self.inner.prepare()
         ti.loop_config(serialize=s.serial)
-        for c in range(s.n_cases):
-            self.excess[c] = 0
-            self.count[c] = 0
-        ti.loop_config(serialize=s.serial)
         for i in range(s.n):
             flag = 0
             if s.kind[i] == FLUID and s.surface[i] == 0:
                 flag = self.at_wall(i)
             self.in_layer[i] = flag
-            if flag == 1:
-                c = s.case[i]
-                self.excess[c] += s.nd[i] / ti.static(s.n0) - 1
-                self.count[c] += 1
+        s.fluid_density_excess(self.excess, self.count, self.in_layer, 1)
         ti.loop_config(serialize=s.serial)
         for c in range(s.n_cases):
             self.excess[c] = ti.max(self.excess[c] / ti.max(self.count[c], 1), 0)
