@@ -1,6 +1,7 @@
 """Speed-accuracy trade of the MPS solver: a grid over the knobs a user has.
 
-    python benchmarks/tradeoff.py [--grid tiny|small|full] [--out-dir out/tradeoff] [--time cpu|wall]
+    python benchmarks/tradeoff.py [--grid tiny|small|full] [--out-dir out/tradeoff] [--time cpu|wall] \
+        [--set NAME=VALUE ...]   # a model option for every run: the trade of another model than the default
 
 For every grid point (resolution D, time step dt = dt_over_D * D, solver cg/jacobi, solver tolerance,
 precision f32/f64, weight function, PPE relaxation gamma and compressibility alpha; the rest of the
@@ -141,9 +142,19 @@ def label(p):
     return " ".join(str(x) for x in parts)
 
 
+#: model options (``--set NAME=VALUE``) for every run of the grid: the dam breaks, the reference, the
+#: still tanks, the sloshing and Lobovsky cases (empty: the default model)
+MODEL = {}
+
+
+def numerics(p):
+    """The scene's knobs of point ``p`` and the ``--set`` model options."""
+    return {**{k: p[k] for k in SCENE_KNOBS}, **MODEL}
+
+
 def scene_overrides(p, end_time, nu=1e-6):
     out = {"D": p["D"], "dt": p["dt_over_D"] * p["D"], "nu": nu, "end_time": end_time}
-    out.update({k: p[k] for k in SCENE_KNOBS})
+    out.update(numerics(p))
     return out
 
 
@@ -241,7 +252,7 @@ def run_slosh(p, out_dir, end_time=3.0, ratio=0.8, arch="cpu"):
         "end_time": end_time,
         "omega_ratio": ratio,
     }
-    ov.update({k: p[k] for k in SCENE_KNOBS})
+    ov.update(numerics(p))
     run = run_grid(
         "slosh", cases=[Case(0, {}, ov, "slosh")], out_dir=out_dir, workers=1, arch=arch, precision=p["precision"]
     )
@@ -295,7 +306,7 @@ def run_lobovsky(p, out_dir, arch="cpu"):
     the experiment's 2.5-97.5 % band (taichi_mps.studies.validation.experiments)."""
     D = LOBOVSKY_D_AT_BASE * p["D"] / BASE["D"]
     s = experiments.lobovsky_run(
-        {k: p[k] for k in SCENE_KNOBS}, D, p["dt_over_D"] * D, out_dir, arch=arch, precision=p["precision"]
+        numerics(p), D, p["dt_over_D"] * D, out_dir, arch=arch, precision=p["precision"]
     )
     return dict(
         lobovsky_status=s["status"],
@@ -560,6 +571,13 @@ def main(argv=None):
         help="also run Lobovsky et al. (2014, H = 0.3 m) for the resolution series with D >= 0.008 and the "
         "presets: the P1 arrival and the four wall pressures against the experiment",
     )
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a model option for every run (repeatable), e.g. --set source_rate=slip: the trade of another model",
+    )
     ap.add_argument("--arch", default="cpu")
     ap.add_argument("--limit", type=int, default=0, help="run only the first N points (0: all)")
     ap.add_argument(
@@ -575,6 +593,20 @@ def main(argv=None):
     )
     args = ap.parse_args(argv)
 
+    for item in args.set:
+        name, eq, value = item.partition("=")
+        if not eq:
+            print(f"tradeoff: --set {item}: give NAME=VALUE", file=sys.stderr)
+            return 2
+        MODEL[name] = value
+    if MODEL:  # refused here in one line, not by every run
+        from taichi_mps.core.scene import SceneError, load_scene
+
+        try:
+            load_scene("dam_break", dict(MODEL))
+        except SceneError as e:
+            print(f"tradeoff: {e}", file=sys.stderr)
+            return 2
     os.makedirs(args.out_dir, exist_ok=True)
     if args.replot:
         return replot(args)
@@ -606,7 +638,7 @@ def main(argv=None):
             (
                 validation.run_still_tank,
                 (p["D"], p["dt_over_D"] * p["D"], args.tank_end, args.tank_avg),
-                dict(numerics={k: p[k] for k in SCENE_KNOBS}, arch=args.arch, precision=p["precision"]),
+                dict(numerics=numerics(p), arch=args.arch, precision=p["precision"]),
             )
             for p in pts
         ]
@@ -653,7 +685,9 @@ def main(argv=None):
     machine = provenance.machine_line()
     plot(rows, os.path.join(args.out_dir, "tradeoff.png"), time_key, machine, presets=_preset_labels())
     header = (
-        f"Dam break to t = {args.end_time:g} s (ν = 1e-6), `--grid {args.grid}`, reference run D = {ref_D:g} "
+        f"Dam break to t = {args.end_time:g} s (ν = 1e-6), `--grid {args.grid}`"
+        + (f", the model with {' '.join(f'{k}={v}' for k, v in MODEL.items())}" if MODEL else "")
+        + f", reference run D = {ref_D:g} "
         f"(tol 1e-9, {ref['n_particles']} particles); still tank {args.tank_end:g} s; timings: fastest of "
         f"{args.repeat} run{'s' if args.repeat > 1 else ''} a point. {machine}, code "
         f"{provenance.code_version()}; "

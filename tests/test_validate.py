@@ -197,6 +197,22 @@ def test_tradeoff_harness_tiny(tmp_path):
     assert [os.path.getmtime(p) for p in done] == mtimes
 
 
+def test_tradeoff_set_runs_another_model_and_refuses_a_bad_one(tmp_path, capsys):
+    tr = _tradeoff()
+    out = str(tmp_path / "m")
+    args = ["--grid", "tiny", "--out-dir", out, "--end-time", "0.05", "--no-tank", "--limit", "1"]
+    try:
+        assert tr.main(args + ["--set", "source_rate=slip"]) == 0
+        for folder in ("reference", "points"):
+            summary = json.load(open(os.path.join(out, folder, "f64", "point_00", "summary.json")))
+            assert summary["parameters"]["source_rate"] == "slip"
+        assert "source_rate=slip" in open(os.path.join(out, "tradeoff.md")).read()
+        assert tr.main(args + ["--set", "source_rate=nope"]) == 2
+        assert "source_rate" in capsys.readouterr().err
+    finally:
+        tr.MODEL.clear()
+
+
 def test_tradeoff_lobovsky_columns(tmp_path):
     tr = _tradeoff()
     point = tr._pt(D=0.04)
