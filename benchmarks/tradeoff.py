@@ -305,9 +305,7 @@ def run_lobovsky(p, out_dir, arch="cpu"):
     median, the four sensors' mean pressure over T in [3, 6] (p / rho g H) and how many of them lie in
     the experiment's 2.5-97.5 % band (taichi_mps.studies.validation.experiments)."""
     D = LOBOVSKY_D_AT_BASE * p["D"] / BASE["D"]
-    s = experiments.lobovsky_run(
-        numerics(p), D, p["dt_over_D"] * D, out_dir, arch=arch, precision=p["precision"]
-    )
+    s = experiments.lobovsky_run(numerics(p), D, p["dt_over_D"] * D, out_dir, arch=arch, precision=p["precision"])
     return dict(
         lobovsky_status=s["status"],
         lobovsky_D=D,
