@@ -44,10 +44,11 @@ def pair_slope(s: ti.template(), i, k, rij, smooth: ti.template()):
     if ti.static(s.weight_code == 0):
         w = s.pair_w[i, k]
         a = w + 1
+        inv_re2 = ti.static(1.0 / (s.re * s.re))  # a product: the cpu's strict IEEE keeps a division per pair
         if ti.static(smooth):
-            slope = ti.select(w > 0, a * (1 - a * a), 0) / (s.re * s.re)  # (−r_e/r² + 1/r_e)/r
+            slope = ti.select(w > 0, a * (1 - a * a), 0) * inv_re2  # (−r_e/r² + 1/r_e)/r
         else:
-            slope = -ti.select(w > 0, a * a * a, 0) / (s.re * s.re)  # −(r_e/r)³/r_e²
+            slope = -ti.select(w > 0, a * a * a, 0) * inv_re2  # −(r_e/r)³/r_e²
     else:
         r = rij.norm()
         w = s.w(r)
