@@ -22,7 +22,7 @@ import time
 import numpy as np
 from _results import RESULTS, parse_row, write
 
-from taichi_mps.core.scene import load_scene
+from taichi_mps.core.scene import load_scene, load_scene_module
 from taichi_mps.studies.sloshing_frequency import START, built_width, free_oscillation
 from taichi_mps.theory import observed_order, omega1, standing_wave_frequency_ratio
 
@@ -67,10 +67,9 @@ def main(argv=None):
 
 def amplitude_shift(r):
     """The fitted amplitude's own ω/ω₁ − 1 (second order, theory.standing_wave_frequency_ratio) in the
-    scene's tank (l = 0.6 m, h = 0.36 m unless the row's options set them)."""
-    opts = r.get("options", {})
-    l, h = float(opts.get("l", 0.6)), float(opts.get("h", 0.36))
-    return standing_wave_frequency_ratio(r["amplitude"], l, h) - 1
+    scene's tank (its l and h unless the row's options set them)."""
+    tank = {**load_scene_module("slosh").PARAMETERS, **r.get("options", {})}
+    return standing_wave_frequency_ratio(r["amplitude"], float(tank["l"]), float(tank["h"])) - 1
 
 
 def save(results, argv, name=NAME):

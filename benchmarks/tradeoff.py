@@ -591,18 +591,14 @@ def main(argv=None):
     )
     args = ap.parse_args(argv)
 
-    for item in args.set:
-        name, eq, value = item.partition("=")
-        if not eq:
-            print(f"tradeoff: --set {item}: give NAME=VALUE", file=sys.stderr)
-            return 2
-        MODEL[name] = value
-    if MODEL:  # refused here in one line, not by every run
-        from taichi_mps.core.scene import SceneError, load_scene
+    if args.set:  # refused here in one line, not by every run
+        from taichi_mps.core.scene import SceneError, load_scene, load_scene_module
+        from taichi_mps.studies.sweep.cases import parse_sets
 
         try:
+            MODEL.update(parse_sets(args.set, load_scene_module("dam_break"), "dam_break", {}))
             load_scene("dam_break", dict(MODEL))
-        except SceneError as e:
+        except (ValueError, SceneError) as e:
             print(f"tradeoff: {e}", file=sys.stderr)
             return 2
     os.makedirs(args.out_dir, exist_ok=True)
