@@ -39,6 +39,7 @@ RUNS = {
                     "hyperviscosity": 0,
                     "split_surface_plain": False,
                     "surface_gradient": "mps",
+                    "weight_core": 0,
                 },
             )
         ],

@@ -54,9 +54,9 @@ class ModelOptions(OptionGroup):
     re_over_D: float = 2.1  # influence radius r_e / D (number density, gradient)
     re_laplacian_over_D: float = 2.1  # influence radius of the Laplacian (viscosity, PPE); the study: 4.0
     weight: str = "standard"  # standard: r_e/r - 1, linear: (r_e - r)/r_e
-    weight_core: float = 0.0  # the standard weight taken at max(r, this x D): bounded for pairs squeezed together
-    # at an impact (0: none, MPS-Basic's; below 1, the lattice spacing, so that n0 and lambda stay; core/weight.py;
-    # docs/validation.md §7, "The impact")
+    weight_core: float = 0.65  # the standard weight taken at max(r, this x D): bounded for pairs squeezed
+    # together at an impact (0: none, MPS-Basic's; below 1, the lattice spacing, so that n0 and lambda stay; above
+    # 0.54, the distance at which water slides past a hex wall's particles; core/weight.py; docs/validation.md §7)
     lattice: str = "auto"  # initial lattice, one particle per D^d: hex (2D triangular; the square lattice is
     # unstable in still water, docs/hydrostatics.md), square (cubic); auto = hex in 2D, square in 3D
     rho: float = 1000.0  # density [kg/m^3]
