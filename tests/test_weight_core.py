@@ -92,20 +92,32 @@ def test_a_flow_without_close_pairs_is_unchanged():
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
 
 
-def test_the_impact_at_one_and_a_half_times_the_default_courant_number_runs_through():
-    """tradeoff.py's dam break at D = 0.01 m, Δt = 0.1875 D s/m (the default 0.125), tol 1e-4: with the
-    core the surge's impact on the far wall (t ≈ 0.27 s) keeps every particle below Courant number 1
-    (without it, 11 of 28 such runs stop there: benchmarks/results/impact_robustness.md)."""
-    from taichi_mps.output.guards import Guards
+def _run_impact(**model):
+    """tradeoff.py's dam break at D = 0.01 m, Δt = 0.1875 D s/m (the default 0.125), tol 1e-4, to 0.4 s
+    under the guards; the largest Courant number of the run, or the GuardStop that ended it."""
+    from taichi_mps.output.guards import Guards, GuardStop
 
     D = 0.01
-    scene = tm.load_scene("dam_break", dict(D=D, dt=0.1875 * D, nu=1e-6, end_time=0.4, tol=1e-4, weight_core=0.8))
+    scene = tm.load_scene("dam_break", dict(D=D, dt=0.1875 * D, nu=1e-6, end_time=0.4, tol=1e-4, **model))
     sim = tm.Simulation(scene)
     guards = Guards(sim, warn=lambda line: None)
-    for _ in range(int(round(0.4 / sim.dt))):
-        sim.step(1)
-        guards.check_step()
-    assert guards.max_courant.max() < 1.0
+    try:
+        for _ in range(int(round(0.4 / sim.dt))):
+            sim.step(1)
+            guards.check_step()
+    except GuardStop as stop:
+        return stop
+    return guards.max_courant.max()
+
+
+def test_the_impact_at_one_and_a_half_times_the_default_courant_number_runs_through_by_default():
+    """The surge's impact on the far wall (t ≈ 0.27 s): without the core a pair squeezed together stops
+    this run at step 152 (one of the 11 of 28 such runs that stop: benchmarks/results/impact_robustness.md);
+    the default's core 0.65 D keeps every particle below Courant number 1."""
+    from taichi_mps.output.guards import GuardStop
+
+    assert isinstance(_run_impact(weight_core=0.0), GuardStop)
+    assert _run_impact() < 1.0
 
 
 def test_a_core_outside_the_lattice_spacing_is_one_line():
