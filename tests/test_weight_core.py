@@ -10,6 +10,7 @@ import taichi_mps as tm
 from taichi_mps import backend
 from taichi_mps.core.scene import SceneError
 from taichi_mps.core.weight import weight, weight_derivative
+from taichi_mps.studies.validation.runs import run_dam_break
 
 
 @pytest.mark.parametrize("code", [0, 1])
@@ -92,32 +93,22 @@ def test_a_flow_without_close_pairs_is_unchanged():
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
 
 
-def _run_impact(**model):
+def _run_impact(out_dir, **model):
     """tradeoff.py's dam break at D = 0.01 m, Δt = 0.1875 D s/m (the default 0.125), tol 1e-4, to 0.4 s
-    under the guards; the largest Courant number of the run, or the GuardStop that ended it."""
-    from taichi_mps.output.guards import Guards, GuardStop
-
+    through the Runner and its guards (validation.runs.run_dam_break): the run's summary."""
     D = 0.01
-    scene = tm.load_scene("dam_break", dict(D=D, dt=0.1875 * D, nu=1e-6, end_time=0.4, tol=1e-4, **model))
-    sim = tm.Simulation(scene)
-    guards = Guards(sim, warn=lambda line: None)
-    try:
-        for _ in range(int(round(0.4 / sim.dt))):
-            sim.step(1)
-            guards.check_step()
-    except GuardStop as stop:
-        return stop
-    return guards.max_courant.max()
+    overrides = dict(D=D, dt=0.1875 * D, nu=1e-6, end_time=0.4, tol=1e-4, **model)
+    return run_dam_break(overrides, str(out_dir))["summary"]
 
 
-def test_the_impact_at_one_and_a_half_times_the_default_courant_number_runs_through_by_default():
+def test_the_impact_at_one_and_a_half_times_the_default_courant_number_runs_through_by_default(tmp_path):
     """The surge's impact on the far wall (t ≈ 0.27 s): without the core a pair squeezed together stops
     this run at step 152 (one of the 11 of 28 such runs that stop: benchmarks/results/impact_robustness.md);
     the default's core 0.65 D keeps every particle below Courant number 1."""
-    from taichi_mps.output.guards import GuardStop
-
-    assert isinstance(_run_impact(weight_core=0.0), GuardStop)
-    assert _run_impact() < 1.0
+    without = _run_impact(tmp_path / "without", weight_core=0.0)
+    assert without["status"] == "failed" and without["message"].startswith("Courant number above 1")
+    default = _run_impact(tmp_path / "default")
+    assert default["status"] == "completed" and default["max_courant"] < 1.0
 
 
 def test_a_core_outside_the_lattice_spacing_is_one_line():
